@@ -1,0 +1,12 @@
+"""Target detection in images: chessboard, ChArUco and circle-grid points with OpenCV.
+
+``detect`` returns a ``Detection``: pixel coordinates ``q`` (N, 2) (pixel-centre convention)
+and ``ids`` (N,) indexing ``target.points``, or a ``reason`` when the target was not found.
+"""
+
+from ._detect import MIN_CHARUCO_CORNERS as MIN_CHARUCO_CORNERS
+from ._detect import Detection as Detection
+from ._detect import detect as detect
+from ._detect import detect_images as detect_images
+
+__all__ = ["MIN_CHARUCO_CORNERS", "Detection", "detect", "detect_images"]

@@ -1,0 +1,61 @@
+import dataclasses
+import json
+from pathlib import Path
+
+from ..errors import InputError
+
+MARKER = ".binjax-report"
+
+
+@dataclasses.dataclass
+class ExperimentResult:
+    """What ``run`` returns: markdown text, tables (lists of row dicts), figures, raw results.
+
+    ``figures`` maps a file stem to a matplotlib Figure; ``results`` is JSON-ready.
+    """
+
+    name: str
+    markdown: str
+    figures: dict
+    results: dict
+
+
+def _table_md(rows: list[dict]) -> str:
+    cols = list(rows[0])
+    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(fmt(r[c]) for c in cols) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def table_md(rows: list[dict]) -> str:
+    """A markdown table from a list of row dicts with the same keys."""
+    return _table_md(rows)
+
+
+def check_report_dir(out: Path) -> None:
+    """Refuse an existing non-empty directory that binjax did not write (no marker file)."""
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MARKER).exists())):
+        raise InputError(
+            f"--out {out} exists and was not written by binjax reproduce; choose another"
+            " directory (nothing was written)"
+        )
+
+
+def write_report(out: Path, results: list[ExperimentResult]) -> Path:
+    """Write ``report.md``, ``results.json`` and ``figures/*.png`` under ``out``."""
+    check_report_dir(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("written by binjax reproduce; files here are replaced on rerun\n")
+    parts = ["# binjax reproduce\n"]
+    for res in results:
+        parts.append(res.markdown.rstrip() + "\n")
+        for stem, fig in res.figures.items():
+            path = out / "figures" / f"{res.name}-{stem}.png"
+            fig.savefig(path, dpi=110, bbox_inches="tight")
+            parts.append(f"![{stem}](figures/{path.name})\n")
+    (out / "report.md").write_text("\n".join(parts))
+    (out / "results.json").write_text(
+        json.dumps({r.name: r.results for r in results}, indent=2) + "\n"
+    )
+    return out / "report.md"

@@ -1,0 +1,23 @@
+"""Camera files: mrcal ``.cameramodel``, OpenCV FileStorage YAML and ROS ``camera_info`` YAML.
+
+Every reader returns ``binjax.camera.CameraModel`` (intrinsics ``[fx, fy, cx, cy,
+*distortion]`` in OpenCV order, ``imagersize`` (width, height) px, ``rt_cam_ref`` rad / m
+mapping the reference frame into the camera) and raises ``binjax.errors.InputError`` for a
+missing, unparsable or incomplete file. Every writer replaces its file atomically.
+"""
+
+from ._cameramodel import read_cameramodel as read_cameramodel
+from ._cameramodel import write_cameramodel as write_cameramodel
+from ._opencv_yaml import read_opencv_yaml as read_opencv_yaml
+from ._opencv_yaml import write_opencv_yaml as write_opencv_yaml
+from ._ros import read_ros_camera_info as read_ros_camera_info
+from ._ros import write_ros_camera_info as write_ros_camera_info
+
+__all__ = [
+    "read_cameramodel",
+    "write_cameramodel",
+    "read_opencv_yaml",
+    "write_opencv_yaml",
+    "read_ros_camera_info",
+    "write_ros_camera_info",
+]
