@@ -124,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     from .errors import BinjaxError
 
     args = build_parser().parse_args(argv)
+    from ._jax import enable_compilation_cache
+
+    enable_compilation_cache()
     try:
         return args.func(args)
     except BinjaxError as e:

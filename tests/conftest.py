@@ -6,6 +6,11 @@ import jax
 import pytest
 
 jax.config.update("jax_enable_x64", True)
+# Identical programs compiled by different jit wrappers (and by CLI subprocesses) are reused.
+_CACHE = Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"
+_CACHE.mkdir(parents=True, exist_ok=True)
+jax.config.update("jax_compilation_cache_dir", str(_CACHE))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 
 @pytest.fixture

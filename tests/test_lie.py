@@ -190,7 +190,9 @@ def test_compose_rt_matches_mrcal_and_matrices():
     b = np.concatenate([_random_rt(rng, 200), special[::-1], -special, np.zeros((1, 6))])
     got = _np(_compose_rt, a, b)
     ref = mrcal.compose_rt(a, b)
-    T_ref = np.array([T_from_rt_reference(x) @ T_from_rt_reference(y) for x, y in zip(a, b, strict=True)])
+    T_ref = np.array(
+        [T_from_rt_reference(x) @ T_from_rt_reference(y) for x, y in zip(a, b, strict=True)]
+    )
     T_got = np.array([T_from_rt_reference(x) for x in got])
     np.testing.assert_allclose(T_got, T_ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(T_got, [T_from_rt_reference(x) for x in ref], rtol=0, atol=1e-11)
@@ -399,5 +401,7 @@ def test_jit_and_vmap_match_eager(name):
     jit_loop = np.stack([np.asarray(jitted(*(a[i] for a in args))) for i in range(len(loop))])
     np.testing.assert_allclose(jit_loop, loop, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(np.asarray(jax.vmap(f)(*args)), loop, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(np.asarray(jax.jit(jax.vmap(f))(*args)), loop, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(jax.jit(jax.vmap(f))(*args)), loop, rtol=1e-14, atol=1e-15
+    )
     assert jax.vmap(f)(*args).dtype == jnp.float64

@@ -9,15 +9,20 @@ comparison runs on real images (the OpenCV stereo sample layout: ``left*.jpg``,
 """
 
 import dataclasses
+import functools
+import re
 from pathlib import Path
 
 import cv2
 import jax
+import jax.numpy as jnp
 import matplotlib
 import numpy as np
 from tqdm import tqdm
 
 from ..calib import DEFAULT_RIG, Calibration, calibrate, chessboard_points, synthetic_capture
+from ..camera import mrcal_lensmodel, project, unproject
+from ..errors import InputError
 from ._report import ExperimentResult, table_md
 
 matplotlib.use("Agg")
@@ -77,6 +82,166 @@ def opencv_stereo(q: np.ndarray, seen: np.ndarray, p_target, imagersize, lensmod
     }
 
 
+def _board_grid(p_target) -> tuple[int, int, float]:
+    """(H, W, spacing) of a planar grid target laid out as mrcal's calibration object.
+
+    mrcal's board point (i, j) of an (H, W) grid sits at ``(j * spacing, i * spacing, 0)``
+    in the board frame; binjax's chessboard points are stored row-major in that same order.
+    """
+    p = np.asarray(p_target, dtype=np.float64)
+    W = int(np.sum(np.abs(p[:, 1] - p[0, 1]) < 1e-9))
+    H = len(p) // max(W, 1)
+    spacing = float(p[1, 0] - p[0, 0]) if W > 1 else 0.0
+    i, j = np.divmod(np.arange(H * W), W)
+    grid = np.stack([j * spacing, i * spacing, np.zeros(H * W)], axis=-1)
+    if H * W != len(p) or spacing <= 0 or not np.allclose(p, grid, atol=1e-9):
+        raise InputError(
+            "mrcal's board observations need a regular planar grid target (a chessboard),"
+            " points row-major with (i, j) at (j * spacing, i * spacing, 0)"
+        )
+    return H, W, spacing
+
+
+def mrcal_stereo(q, seen, p_target, imagersize, lensmodel: str, seed_params) -> dict:
+    """mrcal's own optimizer (``mrcal.optimize``) on the same corners: the same objective.
+
+    Every camera's intrinsics (``LENSMODEL_OPENCV5`` for ``opencv5``, ...), the camera
+    poses ``rt_cam_ref = rt_camk_cam0`` (camera 0 is mrcal's reference) and the board poses
+    ``rt_ref_frame = rt_cam0_target`` are optimised from ``seed_params`` (a RigParams, e.g.
+    ``seed_rig(...)`` or ``Calibration.params``, with one pose per view of ``q``). Outlier
+    rejection and mrcal's regularisation are off and the board is flat
+    (no ``calobject_warp``), so mrcal minimises exactly binjax's sum of squared pixel
+    residuals; points not seen carry weight -1 (mrcal: ignore).
+
+    Args:
+        q: (n_cams, n_views, n_points, 2) pixels; seen: (n_cams, n_views, n_points) 0/1.
+        p_target: (n_points, 3) a chessboard's points (row-major regular grid, m).
+        imagersize: (width, height), one for all cameras, or one per camera.
+        lensmodel: binjax's name (``opencv4/5/8/12``, ``pinhole``).
+        seed_params: the starting point (not modified).
+
+    Returns:
+        dict with ``rms_px`` (OpenCV convention, sqrt(mean over points of dx^2 + dy^2),
+        recomputed with ``mrcal.project`` at mrcal's optimum), ``rms_px_mrcal`` (mrcal's
+        own ``rms_reproj_error__pixels``: RMS per coordinate, = ``rms_px / sqrt(2)``),
+        ``intrinsics`` (n_cams, n), ``K``, ``D`` per camera, ``rt_cam_cam0``,
+        ``rt_cam0_target``, ``T`` (camera 1's translation, m) and ``baseline_m``.
+    """
+    import mrcal
+
+    q = np.asarray(q, dtype=np.float64)
+    seen = np.asarray(seen, dtype=np.float64)
+    n_cams, n_views, n_points = seen.shape
+    H, W, spacing = _board_grid(p_target)
+    sizes = np.asarray(imagersize, dtype=np.int32)
+    sizes = np.broadcast_to(sizes, (n_cams, 2)) if sizes.ndim == 1 else sizes
+    intrinsics = np.array(seed_params.intrinsics, dtype=np.float64)  # copies: mrcal writes
+    rt_cam_ref = np.array(seed_params.rt_cam_cam0, dtype=np.float64).reshape(-1, 6)
+    rt_ref_frame = np.array(seed_params.rt_cam0_target, dtype=np.float64)
+    if rt_ref_frame.shape[0] != n_views or intrinsics.shape[0] != n_cams:
+        raise InputError(
+            f"seed_params has {intrinsics.shape[0]} cameras and {rt_ref_frame.shape[0]}"
+            f" views; q has {n_cams} and {n_views} (pass Calibration.q / .seen with"
+            " Calibration.params, whose unusable views were dropped)"
+        )
+    obs, idx = [], []
+    for v in range(n_views):  # mrcal wants the observations sorted by frame
+        for k in range(n_cams):
+            if seen[k, v].sum() == 0:
+                continue
+            w = np.where(seen[k, v] > 0, 1.0, -1.0)
+            obs.append(np.concatenate([q[k, v], w[:, None]], axis=1).reshape(H, W, 3))
+            idx.append((v, k, k - 1))  # icam_extrinsics -1: camera 0, the reference
+    observations = np.ascontiguousarray(obs, dtype=np.float64)
+    indices = np.asarray(idx, dtype=np.int32)
+    stats = mrcal.optimize(
+        intrinsics=intrinsics,
+        rt_cam_ref=rt_cam_ref,  # extrinsics_rt_fromref: rt_camk_cam0
+        rt_ref_frame=rt_ref_frame,  # frames_rt_toref: rt_cam0_target
+        observations_board=observations,
+        indices_frame_camintrinsics_camextrinsics=indices,
+        lensmodel=mrcal_lensmodel(lensmodel),
+        imagersizes=np.ascontiguousarray(sizes),
+        calibration_object_spacing=spacing,
+        do_optimize_intrinsics_core=True,
+        do_optimize_intrinsics_distortions=True,
+        do_optimize_extrinsics=True,
+        do_optimize_frames=True,
+        do_optimize_calobject_warp=False,
+        do_apply_outlier_rejection=False,
+        do_apply_regularization=False,
+        verbose=False,
+    )
+    board = np.asarray(p_target, dtype=np.float64)
+    sq, count = 0.0, 0
+    for o, (v, k, e) in zip(observations, indices, strict=True):
+        rt = rt_ref_frame[v] if e < 0 else mrcal.compose_rt(rt_cam_ref[e], rt_ref_frame[v])
+        pred = mrcal.project(
+            mrcal.transform_point_rt(rt, board), mrcal_lensmodel(lensmodel), intrinsics[k]
+        )
+        use = o.reshape(-1, 3)[:, 2] > 0
+        sq += float(np.sum((pred - o.reshape(-1, 3)[:, :2])[use] ** 2))
+        count += int(use.sum())
+    T = rt_cam_ref[0, 3:] if n_cams > 1 else np.zeros(3)
+    return {
+        "rms_px": float(np.sqrt(sq / max(count, 1))),
+        "rms_px_mrcal": float(stats["rms_reproj_error__pixels"]),
+        "rms_convention": "rms_px: OpenCV, sqrt(mean dx^2+dy^2); rms_px_mrcal: per coordinate",
+        "intrinsics": intrinsics,
+        "K": [
+            np.array([[f[0], 0.0, f[2]], [0.0, f[1], f[3]], [0.0, 0.0, 1.0]]) for f in intrinsics
+        ],
+        "D": [f[4:] for f in intrinsics],
+        "rt_cam_cam0": rt_cam_ref,
+        "rt_cam0_target": rt_ref_frame,
+        "T": T,
+        "baseline_m": float(np.linalg.norm(T)),
+        "n_outliers": int(stats["Noutliers_board"]),
+    }
+
+
+def comparison_table(cal: Calibration, cv: dict, mr: dict) -> list[dict]:
+    """Rows binjax vs ``cv2.stereoCalibrate`` vs ``mrcal.optimize``.
+
+    RMS in px (OpenCV convention: sqrt(mean over points of dx^2 + dy^2); each over the
+    points it used: binjax's excludes its outliers, OpenCV's covers full-pair views only),
+    fx fy cx cy per camera (px, with binjax's 1-sigma) and the baseline in mm.
+    """
+    sig = cal.intrinsics_sigma()
+    rows = [
+        {
+            "parameter": "RMS px (OpenCV convention)",
+            "binjax": cal.rms_px(),
+            "binjax sigma": float("nan"),
+            "cv2.stereoCalibrate": float(cv["rms_px"]),
+            "mrcal": float(mr["rms_px"]),
+        }
+    ]
+    for k in range(len(cal.cameras)):
+        ours = np.asarray(cal.cameras[k].intrinsics)
+        theirs = _intrinsics_of(cv, k, len(ours))
+        for i, nm in enumerate(["fx", "fy", "cx", "cy"]):
+            rows.append(
+                {
+                    "parameter": f"cam{k} {nm}",
+                    "binjax": float(ours[i]),
+                    "binjax sigma": float(sig[k, i]),
+                    "cv2.stereoCalibrate": float(theirs[i]),
+                    "mrcal": float(mr["intrinsics"][k][i]),
+                }
+            )
+    rows.append(
+        {
+            "parameter": "baseline mm",
+            "binjax": 1000 * cal.report()["baseline_m"],
+            "binjax sigma": float("nan"),
+            "cv2.stereoCalibrate": 1000 * float(np.linalg.norm(cv["T"])),
+            "mrcal": 1000 * mr["baseline_m"],
+        }
+    )
+    return rows
+
+
 def _intrinsics_of(cv: dict, k: int, n: int) -> np.ndarray:
     K = cv["K"][k]
     return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], cv["D"][k][: n - 4]]
@@ -123,6 +288,148 @@ def per_view_figure(cal: Calibration):
     ax.set_xticks(x + 0.4 - width / 2, [v["name"] for v in views], rotation=70, fontsize=7)
     ax.set_ylabel("RMS (px, OpenCV convention)")
     ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def projection_uncertainty(
+    cal: Calibration, k: int = 0, *, nx: int = 32, ny: int = 24, range_m: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """1-sigma projection uncertainty (px) of camera ``k`` on an (ny, nx) grid of pixels.
+
+    Each grid pixel is unprojected to a ray and the point at ``range_m`` on it is held fixed
+    in camera k's frame; ``J = d project / d intrinsics`` (``jax.jacfwd``) carries the
+    intrinsics block of ``cal.covariance`` to the pixel: ``S = J C J^T`` (2x2), and
+    ``sigma = sqrt(largest eigenvalue of S)``, the standard deviation in the worst image
+    direction (as mrcal's uncertainty maps). Only the intrinsics' uncertainty enters (a
+    point fixed in the camera frame does not depend on the extrinsics), so with these lens
+    models the map is the same at any range. Pixels where the model does not round-trip
+    (``unproject`` residual > 0.01 px) are NaN.
+
+    Returns:
+        (u, v, sigma): pixel x (nx,), pixel y (ny,), sigma (ny, nx) px.
+    """
+    cam = cal.cameras[k]
+    n = cam.intrinsics.shape[0]
+    C = jnp.asarray(cal.covariance[k * n : (k + 1) * n, k * n : (k + 1) * n])
+    w, h = cam.imagersize
+    u, v = np.linspace(0.0, w - 1.0, nx), np.linspace(0.0, h - 1.0, ny)
+    grid = jnp.asarray(np.stack(np.meshgrid(u, v), axis=-1).reshape(-1, 2))
+    var, residual = _projection_variance(grid, cam.intrinsics, C, range_m, cal.lensmodel)
+    sigma = np.sqrt(np.clip(np.asarray(var), 0.0, None))
+    sigma = np.where(np.asarray(residual) < 0.01, sigma, np.nan)
+    return u, v, sigma.reshape(ny, nx)
+
+
+@functools.partial(jax.jit, static_argnames=("lensmodel",))
+def _projection_variance(grid, intrinsics, C, range_m, lensmodel):
+    """Largest eigenvalue of ``J C J^T`` at each pixel of ``grid``, and unproject's residual."""
+    rays, residual = unproject(grid, intrinsics, lensmodel=lensmodel)
+
+    def q_of(intr, p):
+        return project(p, intr, lensmodel=lensmodel)
+
+    J = jax.vmap(jax.jacfwd(q_of), in_axes=(None, 0))(intrinsics, range_m * rays)
+    S = J @ C @ jnp.swapaxes(J, -1, -2)
+    return jnp.linalg.eigvalsh(S)[:, -1], residual
+
+
+def uncertainty_figure(cal: Calibration, k: int = 0, *, nx: int = 32, ny: int = 24):
+    """Heat map of camera ``k``'s projection uncertainty over an (ny, nx) grid of pixels.
+
+    See ``projection_uncertainty`` for what is mapped (1 sigma, worst direction, px).
+    """
+    u, v, sigma = projection_uncertainty(cal, k, nx=nx, ny=ny)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    lo, hi = np.nanmin(sigma), np.nanmax(sigma)
+    levels = np.geomspace(lo, max(hi, 1.001 * lo), 21)  # log steps: the corners grow fast
+    norm = matplotlib.colors.LogNorm(levels[0], levels[-1])
+    im = ax.contourf(u, v, sigma, levels=levels, norm=norm, cmap="viridis")
+    lines = ax.contour(u, v, sigma, levels=levels[::4], colors="w", linewidths=0.5)
+    ax.clabel(lines, fmt="%.2f", fontsize=7)
+    used = cal.weight[k] > 0
+    ax.scatter(cal.q[k][used][:, 0], cal.q[k][used][:, 1], s=2, c="r", label="corners used")
+    w, h = cal.cameras[k].imagersize
+    ax.set_xlim(0, w - 1)
+    ax.set_ylim(h - 1, 0)
+    ax.set_aspect("equal")
+    ax.legend(loc="lower right", fontsize=7)
+    bar = fig.colorbar(im, ax=ax, label="px (1 sigma, worst direction)", ticks=levels[::4])
+    bar.ax.set_yticklabels([f"{t:.2f}" for t in levels[::4]])
+    bar.ax.minorticks_off()
+    ax.set_title(f"camera {k}: projection uncertainty (intrinsics), point at 1 m", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _board_points_cam0(cal: Calibration) -> np.ndarray:
+    """(n_views, n_points, 3) every view's target points in camera-0 coordinates (m)."""
+    from ..lie import transform_point_rt
+
+    f = jax.vmap(jax.vmap(transform_point_rt, in_axes=(None, 0)), in_axes=(0, None))
+    return np.asarray(f(jnp.asarray(cal.params.rt_cam0_target), jnp.asarray(cal.p_target)))
+
+
+def log_board_poses_rerun(cal: Calibration, path) -> Path:
+    """Write a rerun ``.rrd`` file: the cameras (Pinhole + Transform3D) and every board pose.
+
+    Everything is in camera-0 coordinates (x right, y down, z forward: ``RDF``); camera k
+    sits at ``T_cam0_camk = T_camk_cam0^-1``; each view's corners are ``Points3D`` under
+    ``world/boards/<view>``. A private ``rr.RecordingStream`` is used (no global recording).
+    Open with ``rerun <path>``.
+    """
+    import rerun as rr
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream("binjax", make_default=False, make_thread_default=False)
+    rec.save(path)
+    rec.log("world", rr.ViewCoordinates.RDF, static=True)
+    for k, cam in enumerate(cal.cameras):
+        T = np.linalg.inv(cal.T_cam_cam0(k))
+        rec.log(
+            f"world/cam{k}",
+            rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
+            rr.Pinhole(
+                image_from_camera=cam.K,
+                resolution=list(cam.imagersize),
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.05,
+            ),
+            static=True,
+        )
+    boards = _board_points_cam0(cal)
+    cmap = plt.get_cmap("turbo")
+    for v, name in enumerate(cal.view_names):
+        colour = (np.array(cmap(v / max(len(boards) - 1, 1))[:3]) * 255).astype(np.uint8)
+        rec.log(
+            f"world/boards/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}",
+            rr.Points3D(boards[v], radii=0.002, colors=colour),
+            static=True,
+        )
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def board_poses_figure(cal: Calibration):
+    """Matplotlib 3-D view of the board poses and camera centres (camera-0 frame)."""
+    boards = _board_points_cam0(cal)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    cmap = plt.get_cmap("turbo")
+    for v, name in enumerate(cal.view_names):
+        b = boards[v]
+        ax.scatter(b[:, 0], b[:, 2], -b[:, 1], s=2, color=cmap(v / max(len(boards) - 1, 1)))
+        ax.text(*b[0, [0, 2]], -b[0, 1], name, fontsize=6)
+    for k in range(len(cal.cameras)):
+        c = np.linalg.inv(cal.T_cam_cam0(k))[:3, 3]
+        ax.scatter([c[0]], [c[2]], [-c[1]], marker="^", s=60, color="k")
+        ax.text(c[0], c[2], -c[1], f"cam{k}", fontsize=8)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m, forward)")
+    ax.set_zlabel("-y (m, up)")
+    ax.set_title("board poses in camera-0 coordinates")
     fig.tight_layout()
     return fig
 
