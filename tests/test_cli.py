@@ -1,0 +1,184 @@
+"""``binjax calibrate`` / ``target`` / ``reproduce``: outputs, and one clear error per bad input."""
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import mrcal
+import numpy as np
+import pytest
+
+from binjax.cli import main
+
+
+@pytest.fixture(scope="module")
+def stereo_dir(tmp_path_factory):
+    """A scratch folder of links to the OpenCV stereo pairs (the files stay in realdata)."""
+    src = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
+    src = src / "opencv_stereo_chessboard"
+    if not src.is_dir():
+        pytest.skip(f"real data not available: {src} does not exist")
+    d = tmp_path_factory.mktemp("stereo")
+    for f in sorted(src.glob("*.jpg")):
+        os.symlink(f, d / f.name)
+    return d
+
+
+def _link(stereo_dir: Path, pattern: str, dest: Path, rename=lambda n: n):
+    for f in sorted(stereo_dir.glob(pattern)):
+        os.symlink(os.readlink(f), dest / rename(f.name))
+
+
+def _run(args, capsys):
+    rc = main(args)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _calibrate_args(d, out, left="left*.jpg", right="right*.jpg", model="opencv5"):
+    return [
+        "calibrate",
+        "--target",
+        "chessboard_9x6_25mm",
+        "--images",
+        str(d / left),
+        "--images",
+        str(d / right),
+        "--model",
+        model,
+        "--out",
+        str(out),
+    ]
+
+
+def test_calibrate_writes_files_mrcal_and_opencv_read(stereo_dir, tmp_path, capsys):
+    out = tmp_path / "cal"
+    rc, text, _ = _run(_calibrate_args(stereo_dir, out), capsys)
+    assert rc == 0
+    assert "RMS" in text and "baseline" in text
+    report = json.loads((out / "report.json").read_text())
+    for key in (
+        "rms_px",
+        "rms_px_per_camera",
+        "per_view",
+        "outliers",
+        "n_views_used",
+        "failed_images",
+        "model",
+        "T_cam1_cam0",
+        "baseline_m",
+    ):
+        assert key in report
+    assert report["n_views_used"] == 13 and report["model"] == "opencv5"
+    # OpenCV's own stereo_calib sample reports a baseline of about 83.4 mm on these images
+    assert abs(report["baseline_m"] - 0.0834) < 0.002
+    m1 = mrcal.cameramodel(str(out / "camera-1.cameramodel"))
+    np.testing.assert_allclose(m1.intrinsics()[1], report["cameras"][1]["intrinsics"])
+    T = np.array(report["T_cam1_cam0"])
+    Rt = m1.extrinsics_Rt_fromref()
+    np.testing.assert_allclose(Rt[:3], T[:3, :3], atol=1e-12)
+    np.testing.assert_allclose(Rt[3], T[:3, 3], atol=1e-12)
+    fs = cv2.FileStorage(str(out / "opencv.yml"), cv2.FILE_STORAGE_READ)
+    assert fs.isOpened()
+    np.testing.assert_allclose(fs.getNode("M2").mat()[0, 0], report["cameras"][1]["intrinsics"][0])
+    np.testing.assert_allclose(fs.getNode("T").mat().ravel(), T[:3, 3], atol=1e-12)
+
+
+def test_image_without_board_is_reported_not_fatal(stereo_dir, tmp_path, capsys):
+    d = tmp_path / "imgs"
+    d.mkdir()
+    _link(stereo_dir, "*0[1-4].jpg", d)
+    blank = np.full((480, 640), 128, np.uint8)
+    cv2.imwrite(str(d / "left99.jpg"), blank)
+    cv2.imwrite(str(d / "right99.jpg"), blank)
+    out = tmp_path / "cal"
+    rc, _, err = _run(_calibrate_args(d, out), capsys)
+    assert rc == 0
+    assert "left99.jpg" in err and "not found" in err
+    report = json.loads((out / "report.json").read_text())
+    assert any(f["name"].endswith("left99.jpg") for f in report["failed_images"])
+    assert report["n_views_used"] == 4
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("no_images", "no images match"),
+        ("unreadable", "could be read"),
+        ("unpaired", "do not pair"),
+        ("two_views", "usable views"),
+        ("unknown_model", "unknown lens model"),
+        ("existing_out", "already holds files"),
+    ],
+)
+def test_bad_input_one_clear_error_and_no_outdir(case, message, stereo_dir, tmp_path, capsys):
+    d, out = tmp_path / "imgs", tmp_path / "cal"
+    d.mkdir()
+    model = "opencv5"
+    if case == "unreadable":
+        for name in ("left01.jpg", "right01.jpg", "left02.jpg", "right02.jpg"):
+            (d / name).write_bytes(b"not an image")
+    elif case == "unpaired":
+        _link(stereo_dir, "left0[1-4].jpg", d)
+        _link(stereo_dir, "right1[1-4].jpg", d, lambda n: n.replace("right1", "right2"))
+    elif case in ("two_views", "existing_out", "unknown_model"):
+        _link(stereo_dir, "*0[12].jpg", d)
+        model = "opencv6" if case == "unknown_model" else model
+    if case == "existing_out":
+        out.mkdir()
+        (out / "mine.txt").write_text("keep me")
+    rc, _, err = _run(_calibrate_args(d, out, model=model), capsys)
+    assert rc == 2
+    assert err.count("binjax: error:") == 1 and message in err
+    if case == "existing_out":
+        assert [p.name for p in out.iterdir()] == ["mine.txt"]
+    else:
+        assert not out.exists()
+    assert not any(p.name.startswith(".cal.") for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "yaml_text, field",
+    [
+        ("name: x\nkind: chessboard\ncols: 9\nrows: 6\n", "spacing_m"),
+        ("name: x\nkind: chessboard\ncols: nine\nrows: 6\nspacing_m: 0.025\n", "cols"),
+        ("name: x\nkind: hexagons\ncols: 9\nrows: 6\nspacing_m: 0.025\n", "kind"),
+    ],
+)
+def test_bad_target_yaml_names_the_field(yaml_text, field, tmp_path, capsys):
+    path = tmp_path / "target.yaml"
+    path.write_text(yaml_text)
+    out = tmp_path / "cal"
+    args = ["calibrate", "--target", str(path), "--images", str(tmp_path / "*.jpg")]
+    rc, _, err = _run([*args, "--out", str(out)], capsys)
+    assert rc == 2 and field in err and not out.exists()
+
+
+def test_target_render_and_list(tmp_path, capsys):
+    out = tmp_path / "board.png"
+    args = ["target", "render", "chessboard_9x6_25mm", "--dpi", "100", "--out", str(out)]
+    rc, _, _ = _run(args, capsys)
+    assert rc == 0
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    # 10 x 7 squares of 25 mm plus 10 mm margins, at 100 dots per inch
+    assert img.shape == (round(0.195 / 0.0254 * 100), round(0.27 / 0.0254 * 100))
+    rc, text, _ = _run(["target", "list"], capsys)
+    assert rc == 0 and "charuco_7x5_30mm" in text
+
+
+def test_reproduce_quick_writes_report(tmp_path, capsys):
+    out = tmp_path / "reports"
+    rc, _, _ = _run(["reproduce", "--quick", "--out", str(out)], capsys)
+    assert rc == 0
+    results = json.loads((out / "results.json").read_text())
+    assert "calibration" in results
+    assert (out / "report.md").read_text().count("![") >= 2
+    assert any((out / "figures").glob("*.png"))
+    # binjax's own report folder is replaced on a rerun; a foreign non-empty one is refused
+    assert _run(["reproduce", "--quick", "--out", str(out)], capsys)[0] == 0
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    rc, _, err = _run(["reproduce", "--quick", "--out", str(foreign)], capsys)
+    assert rc == 2 and "not written by binjax" in err
