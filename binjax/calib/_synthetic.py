@@ -21,7 +21,7 @@ DEFAULT_RIG = RigParams(
 
 
 def chessboard_points(
-    cols: int = 9, rows: int = 6, spacing_m: float = 0.025
+    *, cols: int = 9, rows: int = 6, spacing_m: float = 0.025
 ) -> Float[Array, "n 3"]:
     """Inner-corner grid in OpenCV's order: point i*cols + j at (j*s, i*s, 0), metres."""
     j, i = jnp.meshgrid(jnp.arange(cols), jnp.arange(rows))
