@@ -161,21 +161,17 @@ def test_gross_outliers_are_found_and_counted():
 
 @pytest.mark.slow
 def test_monte_carlo_truth_recovery():
-    """Known rig, 20 views, 0.3 px noise, 50 trials: every shared parameter within 3 sigma of
-    the truth in >= 95 % of trials; empirical spread / reported sigma within 1/1.5 .. 1.5."""
-    z, err, sig = [], [], []
-    for trial in range(50):
-        truth, q, seen = _synthetic(100 + trial, n_views=20)
-        cal = calibrate(q, seen, P, lensmodel="opencv5", imagersizes=SIZES)
-        e = _shared(cal.params) - _shared(truth)
-        s = np.sqrt(np.diag(cal.covariance))
-        z.append(e / s)
-        err.append(e)
-        sig.append(s)
-    z, err, sig = np.array(z), np.array(err), np.array(sig)
-    assert np.mean(np.all(np.abs(z) < 3, axis=1)) >= 0.95
-    ratio = err.std(axis=0) / sig.mean(axis=0)
-    assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), ratio
+    """Known rig, 20 views, 0.3 px noise, 50 trials (the report's own run, same key): every
+    shared parameter within 3 sigma of the truth in >= 95 % of trials, and std of
+    (estimate - truth) / sigma within 1/1.5 .. 1.5."""
+    from binjax.experiments import calibration as experiment
+
+    _, k_mc = jax.random.split(jax.random.key(0))  # as experiment.run(key=jax.random.key(0))
+    mc = experiment.monte_carlo(k_mc, experiment.Config())
+    assert mc["trials"] == 50 and mc["n_parameters"] == 24
+    assert mc["fraction_within_3_sigma_min"] >= 0.95
+    assert 1 / 1.5 < mc["std_z_min"] and mc["std_z_max"] < 1.5
+    assert mc["claims_hold"]
 
 
 def test_too_few_views_is_a_clear_error():

@@ -469,9 +469,14 @@ def _shared_vector(params) -> np.ndarray:
 
 
 def monte_carlo(key, cfg: Config) -> dict:
-    """Repeat the synthetic calibration; z-scores of every shared parameter against truth."""
+    """Repeat the synthetic calibration ``cfg.trials`` times; z = (estimate - truth) / sigma.
+
+    The claims, per shared parameter (every intrinsic and the camera-1 pose): within 3
+    reported sigmas of the truth in >= 95 % of trials, and std(z) within 1/1.5 .. 1.5 (the
+    reported sigma matches the actual spread within a factor 1.5).
+    """
     p_target = np.asarray(chessboard_points())
-    z, err, sig = [], [], []
+    z = []
     for trial_key in tqdm(jax.random.split(key, cfg.trials), desc="monte carlo", unit="trial"):
         truth, q_true, q = synthetic_capture(trial_key, n_views=cfg.n_views, noise_px=cfg.noise_px)
         seen = _inside(np.asarray(q_true))
@@ -479,19 +484,19 @@ def monte_carlo(key, cfg: Config) -> dict:
             np.asarray(q), seen, p_target, lensmodel=cfg.lensmodel, imagersizes=[(640, 480)] * 2
         )
         e = _shared_vector(cal.params) - _shared_vector(truth)
-        s = np.sqrt(np.diag(cal.covariance))
-        z.append(e / s)
-        err.append(e)
-        sig.append(s)
-    z, err, sig = np.array(z), np.array(err), np.array(sig)
-    ratio = err.std(axis=0) / sig.mean(axis=0)
+        z.append(e / np.sqrt(np.diag(cal.covariance)))
+    z = np.array(z)
+    within = np.mean(np.abs(z) < 3, axis=0)
+    spread = z.std(axis=0)
     return {
         "trials": cfg.trials,
-        "fraction_all_within_3_sigma": float(np.mean(np.all(np.abs(z) < 3, axis=1))),
-        "fraction_each_within_3_sigma": np.mean(np.abs(z) < 3, axis=0).tolist(),
-        "empirical_over_reported_sigma": ratio.tolist(),
-        "ratio_min": float(ratio.min()),
-        "ratio_max": float(ratio.max()),
+        "n_parameters": z.shape[1],
+        "fraction_within_3_sigma": within.tolist(),
+        "fraction_within_3_sigma_min": float(within.min()),
+        "std_z": spread.tolist(),
+        "std_z_min": float(spread.min()),
+        "std_z_max": float(spread.max()),
+        "claims_hold": bool(within.min() >= 0.95 and np.all((spread > 1 / 1.5) & (spread < 1.5))),
     }
 
 
@@ -550,11 +555,12 @@ def run(cfg: Config = Config(), *, key=None) -> ExperimentResult:
         mc = monte_carlo(k_mc, cfg)
         results["monte_carlo"] = mc
         md.append(
-            f"Monte Carlo, {mc['trials']} trials: all {len(mc['empirical_over_reported_sigma'])}"
-            f" shared parameters within 3 sigma of the truth in"
-            f" {100 * mc['fraction_all_within_3_sigma']:.0f} % of trials (claim: >= 95 %);"
-            f" empirical spread / reported sigma between {mc['ratio_min']:.2f} and"
-            f" {mc['ratio_max']:.2f} (claim: within 1/1.5 .. 1.5).\n"
+            f"Monte Carlo, {mc['trials']} trials, {mc['n_parameters']} shared parameters:"
+            f" each within 3 reported sigmas of the truth in at least"
+            f" {100 * mc['fraction_within_3_sigma_min']:.0f} % of trials (claim: >= 95 %);"
+            f" std of (estimate - truth) / sigma between {mc['std_z_min']:.2f} and"
+            f" {mc['std_z_max']:.2f} (claim: within 1/1.5 .. 1.5);"
+            f" claims hold: {mc['claims_hold']}.\n"
         )
     figures["residuals"] = residual_figure(cal)
     figures["per_view"] = per_view_figure(cal)
