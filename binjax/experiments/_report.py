@@ -9,15 +9,17 @@ MARKER = ".binjax-report"
 
 @dataclasses.dataclass
 class ExperimentResult:
-    """What ``run`` returns: markdown text, tables (lists of row dicts), figures, raw results.
+    """What ``run`` returns: markdown text, figures, JSON-ready results and extra files.
 
-    ``figures`` maps a file stem to a matplotlib Figure; ``results`` is JSON-ready.
+    ``figures`` maps a file stem to a matplotlib Figure; ``files`` maps a file name to a
+    function that writes it to a given path (e.g. a rerun ``.rrd`` recording).
     """
 
     name: str
     markdown: str
     figures: dict
     results: dict
+    files: dict = dataclasses.field(default_factory=dict)
 
 
 def _table_md(rows: list[dict]) -> str:
@@ -54,6 +56,9 @@ def write_report(out: Path, results: list[ExperimentResult]) -> Path:
             path = out / "figures" / f"{res.name}-{stem}.png"
             fig.savefig(path, dpi=110, bbox_inches="tight")
             parts.append(f"![{stem}](figures/{path.name})\n")
+        for name, write in res.files.items():
+            write(out / f"{res.name}-{name}")
+            parts.append(f"Recording: `{res.name}-{name}` (open it with `rerun`).\n")
     (out / "report.md").write_text("\n".join(parts))
     (out / "results.json").write_text(
         json.dumps({r.name: r.results for r in results}, indent=2) + "\n"

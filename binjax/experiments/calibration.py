@@ -20,7 +20,14 @@ import matplotlib
 import numpy as np
 from tqdm import tqdm
 
-from ..calib import DEFAULT_RIG, Calibration, calibrate, chessboard_points, synthetic_capture
+from ..calib import (
+    Calibration,
+    RigParams,
+    calibrate,
+    chessboard_points,
+    seed_rig,
+    synthetic_capture,
+)
 from ..camera import mrcal_lensmodel, project, unproject
 from ..errors import InputError
 from ._report import ExperimentResult, table_md
@@ -44,9 +51,11 @@ class Config:
     target: str = "chessboard_9x6_25mm"
     left: str = "left*.jpg"
     right: str = "right*.jpg"
+    outlier_sigma: float = 5.0
+    uncertainty_grid: tuple[int, int] = (48, 36)
 
 
-QUICK = Config(n_views=12, trials=5)
+QUICK = Config(n_views=12, trials=5, uncertainty_grid=(16, 12))
 
 
 def opencv_stereo(q: np.ndarray, seen: np.ndarray, p_target, imagersize, lensmodel: str) -> dict:
@@ -200,19 +209,22 @@ def mrcal_stereo(q, seen, p_target, imagersize, lensmodel: str, seed_params) -> 
     }
 
 
-def comparison_table(cal: Calibration, cv: dict, mr: dict) -> list[dict]:
-    """Rows binjax vs ``cv2.stereoCalibrate`` vs ``mrcal.optimize``.
+def comparison_table(
+    cal: Calibration, cv: dict, mr: dict, truth: RigParams | None = None
+) -> list[dict]:
+    """Rows binjax vs ``cv2.stereoCalibrate`` vs ``mrcal.optimize`` (vs the truth if known).
 
     RMS in px (OpenCV convention: sqrt(mean over points of dx^2 + dy^2); each over the
     points it used: binjax's excludes its outliers, OpenCV's covers full-pair views only),
     fx fy cx cy per camera (px, with binjax's 1-sigma) and the baseline in mm.
     """
     sig = cal.intrinsics_sigma()
+    nan = float("nan")
     rows = [
         {
             "parameter": "RMS px (OpenCV convention)",
             "binjax": cal.rms_px(),
-            "binjax sigma": float("nan"),
+            "binjax sigma": nan,
             "cv2.stereoCalibrate": float(cv["rms_px"]),
             "mrcal": float(mr["rms_px"]),
         }
@@ -230,15 +242,20 @@ def comparison_table(cal: Calibration, cv: dict, mr: dict) -> list[dict]:
                     "mrcal": float(mr["intrinsics"][k][i]),
                 }
             )
+            if truth is not None:
+                rows[-1]["truth"] = float(truth.intrinsics[k, i])
     rows.append(
         {
             "parameter": "baseline mm",
             "binjax": 1000 * cal.report()["baseline_m"],
-            "binjax sigma": float("nan"),
+            "binjax sigma": nan,
             "cv2.stereoCalibrate": 1000 * float(np.linalg.norm(cv["T"])),
             "mrcal": 1000 * mr["baseline_m"],
         }
     )
+    if truth is not None:
+        rows[0]["truth"] = nan
+        rows[-1]["truth"] = 1000 * float(np.linalg.norm(truth.rt_cam_cam0[0, 3:]))
     return rows
 
 
@@ -434,36 +451,6 @@ def board_poses_figure(cal: Calibration):
     return fig
 
 
-def compare_rows(cal: Calibration, cv: dict, truth: np.ndarray | None = None) -> list[dict]:
-    """binjax vs OpenCV (vs truth) for each camera's fx fy cx cy and the baseline."""
-    sig = cal.intrinsics_sigma()
-    rows = []
-    names = ["fx", "fy", "cx", "cy"]
-    for k in range(len(cal.cameras)):
-        ours = np.asarray(cal.cameras[k].intrinsics)
-        theirs = _intrinsics_of(cv, k, len(ours))
-        for i, nm in enumerate(names):
-            row = {
-                "parameter": f"cam{k} {nm}",
-                "binjax": float(ours[i]),
-                "sigma": float(sig[k, i]),
-                "opencv": float(theirs[i]),
-            }
-            if truth is not None:
-                row["truth"] = float(truth[k, i])
-            rows.append(row)
-    row = {
-        "parameter": "baseline mm",
-        "binjax": 1000 * cal.report()["baseline_m"],
-        "sigma": float("nan"),
-        "opencv": 1000 * float(np.linalg.norm(cv["T"])),
-    }
-    if truth is not None:
-        row["truth"] = 1000 * float(np.linalg.norm(DEFAULT_RIG.rt_cam_cam0[0, 3:]))
-    rows.append(row)
-    return rows
-
-
 def _shared_vector(params) -> np.ndarray:
     return np.r_[np.asarray(params.intrinsics).ravel(), np.asarray(params.rt_cam_cam0).ravel()]
 
@@ -509,20 +496,24 @@ def _inside(q_true: np.ndarray, size=(640, 480)) -> np.ndarray:
     ).astype(float)
 
 
-def run(cfg: Config = Config(), *, key=None) -> ExperimentResult:
-    """Run the calibration experiment; see the module docstring."""
-    key = jax.random.key(0) if key is None else key
+def run(cfg: Config, *, key) -> ExperimentResult:
+    """Run the calibration experiment (see the module docstring) with PRNG ``key``.
+
+    Returns markdown (the comparison table binjax / cv2.stereoCalibrate / mrcal, and the
+    Monte-Carlo claims on the synthetic rig), figures (residuals per view and across the
+    image, projection uncertainty maps, board poses in 3-D), results (JSON-ready) and a
+    rerun recording of the board poses (``files["board_poses.rrd"]``).
+    """
     k_one, k_mc = jax.random.split(key)
     p_target = np.asarray(chessboard_points())
     results: dict = {"config": {k: str(v) for k, v in dataclasses.asdict(cfg).items()}}
     md = ["## calibration\n"]
-    figures = {}
+    truth = None
     if cfg.data is None:
         truth, q_true, q = synthetic_capture(k_one, n_views=cfg.n_views, noise_px=cfg.noise_px)
         q, seen = np.asarray(q), _inside(np.asarray(q_true))
         imagersizes = [(640, 480)] * 2
         names = [f"view{v:02d}" for v in range(cfg.n_views)]
-        truth_intr = np.asarray(truth.intrinsics)
         md.append(
             f"Synthetic rig (known truth): {cfg.n_views} views of a 9x6 chessboard, Gaussian"
             f" noise {cfg.noise_px} px per coordinate, model {cfg.lensmodel}.\n"
@@ -534,23 +525,32 @@ def run(cfg: Config = Config(), *, key=None) -> ExperimentResult:
         target = load_target(cfg.target)
         patterns = [str(Path(cfg.data) / cfg.left), str(Path(cfg.data) / cfg.right)]
         q, seen, imagersizes, names, failed = detect_views(target, patterns)
-        p_target, truth_intr = target.points, None
+        p_target = target.points
         results["failed_images"] = failed
         md.append(f"Real images from `{cfg.data}` ({cfg.target}), model {cfg.lensmodel}.\n")
     cal = calibrate(
-        q, seen, p_target, lensmodel=cfg.lensmodel, imagersizes=imagersizes, view_names=names
+        q,
+        seen,
+        p_target,
+        lensmodel=cfg.lensmodel,
+        imagersizes=imagersizes,
+        view_names=names,
+        outlier_sigma=cfg.outlier_sigma,
     )
+    # the references minimise the same objective on the same corners, without outlier rules
     cv = opencv_stereo(q, seen, p_target, imagersizes[0], cfg.lensmodel)
-    rows = compare_rows(cal, cv, truth_intr)
+    seed = seed_rig(q, seen, p_target, imagersizes, lensmodel=cfg.lensmodel)
+    mr = mrcal_stereo(q, seen, p_target, imagersizes[0], cfg.lensmodel, seed)
     results["binjax"] = cal.report()
     results["opencv"] = {"rms_px": cv["rms_px"], "baseline_m": float(np.linalg.norm(cv["T"]))}
-    results["rms_ratio_binjax_over_opencv"] = cal.rms_px() / cv["rms_px"]
+    results["mrcal"] = {"rms_px": mr["rms_px"], "baseline_m": mr["baseline_m"]}
     md.append(
-        f"RMS (OpenCV convention): binjax {cal.rms_px():.4f} px, cv2.stereoCalibrate"
-        f" {cv['rms_px']:.4f} px (ratio {cal.rms_px() / cv['rms_px']:.5f});"
-        f" outliers dropped {cal.n_outliers}.\n"
+        f"RMS (OpenCV convention): binjax {cal.rms_px():.4f} px over the"
+        f" {int(cal.weight.sum())} points it kept ({cal.n_outliers} outliers dropped by"
+        f" {cfg.outlier_sigma:g} sigma), cv2.stereoCalibrate {cv['rms_px']:.4f} px and"
+        f" mrcal {mr['rms_px']:.4f} px over all {int(seen.sum())}.\n"
     )
-    md.append(table_md(rows) + "\n")
+    md.append(table_md(comparison_table(cal, cv, mr, truth)) + "\n")
     if cfg.data is None and cfg.trials > 0:
         mc = monte_carlo(k_mc, cfg)
         results["monte_carlo"] = mc
@@ -562,6 +562,12 @@ def run(cfg: Config = Config(), *, key=None) -> ExperimentResult:
             f" {mc['std_z_max']:.2f} (claim: within 1/1.5 .. 1.5);"
             f" claims hold: {mc['claims_hold']}.\n"
         )
-    figures["residuals"] = residual_figure(cal)
-    figures["per_view"] = per_view_figure(cal)
-    return ExperimentResult(name=NAME, markdown="\n".join(md), figures=figures, results=results)
+    nx, ny = cfg.uncertainty_grid
+    figures = {"per_view": per_view_figure(cal), "residuals": residual_figure(cal)}
+    for k in range(len(cal.cameras)):
+        figures[f"uncertainty_cam{k}"] = uncertainty_figure(cal, k, nx=nx, ny=ny)
+    figures["board_poses"] = board_poses_figure(cal)
+    files = {"board_poses.rrd": lambda path: log_board_poses_rerun(cal, path)}
+    return ExperimentResult(
+        name=NAME, markdown="\n".join(md), figures=figures, results=results, files=files
+    )
