@@ -207,3 +207,23 @@ def test_opencv_reference_is_independent():
     cv = opencv_stereo(q_true, full, P, (640, 480), "opencv5")
     assert cv["rms_px"] < 1e-3
     assert isinstance(cv["K"][0], np.ndarray) and cv2.__version__
+
+
+@pytest.mark.parametrize("n_cams", [1, 3])
+def test_mono_and_three_camera_rigs(n_cams):
+    """N-camera calibration: 1 and 3 cameras recover a noise-free rig exactly."""
+    base = np.asarray(DEFAULT_RIG.intrinsics)
+    intr = np.stack([base[k % 2] + [k, -k, 2 * k, k, 0, 0, 0, 0, 0] for k in range(n_cams)])
+    poses = np.array([[0.01, -0.02, 0.005, -0.08 * k, 0.001, 0.0005] for k in range(1, n_cams)])
+    rig = type(DEFAULT_RIG)(
+        jnp.asarray(intr), jnp.asarray(poses.reshape(-1, 6)), DEFAULT_RIG.rt_cam0_target
+    )
+    truth, q_true, _ = synthetic_capture(jax.random.key(9), rig=rig, n_views=10, noise_px=0.0)
+    seen = _inside(q_true)
+    cal = calibrate(
+        np.asarray(q_true), seen, P, lensmodel="opencv5", imagersizes=[(640, 480)] * n_cams
+    )
+    assert cal.rms_px() < 1e-6
+    np.testing.assert_allclose(_shared(cal.params), _shared(truth), rtol=1e-6, atol=1e-8)
+    rep = cal.report()
+    assert ("baseline_m" in rep) == (n_cams >= 2)
