@@ -197,3 +197,98 @@ def test_visp_handeye_chessboards_detected():
     ds = detect_images(paths, "chessboard_9x6_23.6mm", progress=False)
     for d in ds:
         assert d.ok and len(d) == 54 and d.imagersize == (640, 480), (d.name, d.reason)
+
+
+# ---------------------------------------------------------------- apriltag
+
+VISP_E2H_DIR = REALDATA / "visp_franka_handeye" / "eye-to-hand"
+TAG = "apriltag_36h11_id10_48mm"
+
+
+def _tag(tag_id: int):
+    from binjax.targets import Target
+
+    return Target(
+        name=f"tag{tag_id}",
+        kind="apriltag",
+        cols=1,
+        rows=1,
+        spacing_m=0.048,
+        family="36h11",
+        tag_id=tag_id,
+    )
+
+
+@pytest.mark.parametrize(("dpi", "blur"), [(60, 1.0), (100, 1.5), (200, 1.0)])
+def test_apriltag_round_trip_render_warp_detect(tmp_path, dpi, blur):
+    png = render_target(TAG, tmp_path / "tag.png", dpi=dpi, margin_m=MARGIN)
+    img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+    _, q = render_image(TAG, dpi=dpi, margin_m=MARGIN)
+    image, ref = _warp(img, q, blur=blur)
+    d = detect(image, TAG, name="tag.png")
+    assert d.ok, d.reason
+    np.testing.assert_array_equal(d.ids, np.arange(4))
+    err = np.linalg.norm(d.q - ref[d.ids], axis=1)
+    assert err.max() < 0.1, f"max corner error {err.max():.3f} px"
+
+
+def test_apriltag_ids_follow_the_tag_when_the_image_turns():
+    img, q = render_image(TAG, dpi=100, margin_m=MARGIN)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    h, w = img.shape
+    turned = cv2.rotate(img, cv2.ROTATE_90_CLOCKWISE)  # (x, y) -> (h - 1 - y, x)
+    q_turned = np.stack([h - 1 - q[:, 1], q[:, 0]], axis=1)
+    d = detect(turned, TAG)
+    assert d.ok, d.reason
+    err = np.linalg.norm(d.q - q_turned[d.ids], axis=1)
+    assert err.max() < 0.1, err
+    assert d.q[0, 0] > d.q[3, 0]  # the tag's top-left corner is now at the top right
+
+
+def test_apriltag_not_found_reasons():
+    blank = np.full((240, 320), 200, dtype=np.uint8)
+    d = detect(blank, TAG)
+    assert not d.ok and d.reason == "AprilTag 36h11 id 10 not found (found ids [])"
+    other, _ = render_image(_tag(3), dpi=60, margin_m=MARGIN)
+    d = detect(cv2.GaussianBlur(other, (0, 0), 1.0), TAG)
+    assert d.reason == "AprilTag 36h11 id 10 not found (found ids [3])"
+    tag, _ = render_image(TAG, dpi=60, margin_m=MARGIN)
+    two = cv2.GaussianBlur(np.hstack([tag, tag]), (0, 0), 1.0)
+    d = detect(two, TAG)
+    assert not d.ok and d.reason.startswith("AprilTag 36h11 id 10 seen 2 times")
+
+
+def test_visp_eye_to_hand_apriltag_detected_in_every_image():
+    _need(VISP_E2H_DIR)
+    paths = sorted(VISP_E2H_DIR.glob("franka_image-*.png"))
+    assert len(paths) == 8
+    ds = detect_images(paths, TAG, progress=False)
+    # cross-check with a direct cv2.aruco call (cornerSubPix only): same tag, same corner
+    # order; binjax's edge-line refinement moves each corner by well under a pixel.
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    detector = cv2.aruco.ArucoDetector(dictionary, params)
+    import xml.etree.ElementTree as ET
+
+    t = load_target(TAG)
+    cam = ET.parse(VISP_E2H_DIR / "franka_camera.xml").getroot().find("camera/model")
+    fx, fy, cx, cy = (float(cam.find(k).text) for k in ("px", "py", "u0", "v0"))
+    K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    shifts = []
+    for path, d in zip(paths, ds, strict=True):
+        assert d.ok, f"{path.name}: {d.reason}"
+        assert d.imagersize == (640, 480) and len(d) == 4
+        np.testing.assert_array_equal(d.ids, np.arange(4))
+        corners, ids, _ = detector.detectMarkers(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
+        assert ids is not None and list(ids.ravel()) == [10], (path.name, ids)
+        ref = corners[0].reshape(4, 2)
+        shift = np.linalg.norm(d.q - ref, axis=1)
+        shifts.append(shift.max())
+        assert shift.max() < 1.0, (path.name, shift)
+        # target.points in ids order fit the corners through ViSP's intrinsics (no distortion)
+        ok, rvec, tvec = cv2.solvePnP(t.points, d.q, K, None, flags=cv2.SOLVEPNP_IPPE)
+        assert ok and tvec[2, 0] > 0.05  # in front of the camera
+        q_fit = cv2.projectPoints(t.points, rvec, tvec, K, None)[0].reshape(4, 2)
+        assert np.sqrt(np.mean(np.sum((q_fit - d.q) ** 2, axis=1))) < 1.0, path.name
+    print(f"AprilTag corners vs cv2.aruco cornerSubPix: max shift {max(shifts):.3f} px")

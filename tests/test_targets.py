@@ -352,3 +352,72 @@ def test_vector_render_matches_raster(tmp_path, fmt):
     h, w = min(got.shape[0], ref.shape[0]), min(got.shape[1], ref.shape[1])
     diff = np.abs(got[:h, :w].astype(int) - ref[:h, :w])
     assert np.mean(diff > 128) < 1e-3  # only anti-aliasing conventions differ at edges
+
+
+# ---------------------------------------------------------------- apriltag
+
+APRILTAG = (
+    "name: a\nkind: apriltag\ncols: 1\nrows: 1\nspacing_m: 0.048\nfamily: 36h11\ntag_id: 10\n"
+    "tag_size_m: 0.048\n"
+)
+
+
+def test_apriltag_target_points_are_opencv_corner_order():
+    t = load_target("apriltag_36h11_id10_48mm")
+    assert (t.kind, t.family, t.tag_id, t.tag_size_m) == ("apriltag", "36h11", 10, 0.048)
+    assert (t.cols, t.rows, t.spacing_m) == (1, 1, 0.048) and t.planar
+    h = 0.024
+    # top-left, top-right, bottom-right, bottom-left; origin at the centre, x right, y down
+    np.testing.assert_array_equal(t.points, [[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]])
+    assert t.aruco_dictionary().markerSize == 6
+    ref = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    np.testing.assert_array_equal(t.aruco_dictionary().bytesList, ref.bytesList)
+
+
+def test_apriltag_tag_size_defaults_to_spacing(tmp_path):
+    path = tmp_path / "a.yaml"
+    path.write_text(_drop(APRILTAG, "tag_size_m"))
+    assert load_target(path).tag_size_m == 0.048
+
+
+APRILTAG_BAD = [
+    ("cols 2", _set(APRILTAG, "cols", "2"), "field 'cols' must be 1 for an apriltag"),
+    ("no family", _drop(APRILTAG, "family"), "needs field 'family'"),
+    ("bad family", _set(APRILTAG, "family", "36h12"), "choose one of 16h5, 25h9, 36h10, 36h11"),
+    ("no id", _drop(APRILTAG, "tag_id"), "needs field 'tag_id'"),
+    ("id too big", _set(APRILTAG, "tag_id", "587"), "from 0 to 586"),
+    ("id negative", _set(APRILTAG, "tag_id", "-1"), "field 'tag_id'"),
+    ("size mismatch", _set(APRILTAG, "tag_size_m", "0.05"), "must equal tag_size_m"),
+    ("size text", _set(APRILTAG, "tag_size_m", "48mm"), "field 'tag_size_m'"),
+    ("family on a chessboard", GOOD["chessboard"] + "family: 36h11\n", "field 'family'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("case", "text", "message"), APRILTAG_BAD, ids=[b[0] for b in APRILTAG_BAD]
+)
+def test_bad_apriltag_yaml(tmp_path, case, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(TargetError) as e:
+        load_target(path)
+    assert message in str(e.value) and str(path) in str(e.value), str(e.value)
+
+
+def test_apriltag_raster_equals_opencv_marker_and_physical_size(tmp_path):
+    t = load_target("apriltag_36h11_id10_48mm")
+    img, q = render_image(t, dpi=254, margin_m=0.01)  # 10 px per mm: 8 cells of 60 px
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    ref = cv2.aruco.generateImageMarker(dictionary, 10, 480)
+    ref = cv2.copyMakeBorder(ref, 100, 100, 100, 100, cv2.BORDER_CONSTANT, value=255)
+    np.testing.assert_array_equal(img, ref)
+    # the black square's outer corners, pixel-centre convention, in target.points order
+    np.testing.assert_allclose(q, [[99.5, 99.5], [579.5, 99.5], [579.5, 579.5], [99.5, 579.5]])
+    W = 0.048 + 0.02
+    width, height, ppm = _png_info(render_target(t, tmp_path / "tag.png", dpi=300))
+    assert (width, height) == (round(W * 300 / INCH),) * 2 and ppm == round(300 / INCH)
+    svg = ET.parse(render_target(t, tmp_path / "tag.svg")).getroot()
+    assert float(svg.get("width")[:-2]) == pytest.approx(W * 1000, abs=1e-4)
+    pdf = render_target(t, tmp_path / "tag.pdf").read_bytes()
+    box = re.search(rb"/MediaBox \[0 0 ([\d.]+) ([\d.]+)\]", pdf)
+    assert float(box[1]) * INCH / 72 == pytest.approx(W, abs=1e-6)

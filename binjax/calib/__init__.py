@@ -21,6 +21,9 @@ from ._seed import seed_rig as seed_rig
 from ._synthetic import DEFAULT_RIG as DEFAULT_RIG
 from ._synthetic import chessboard_points as chessboard_points
 from ._synthetic import synthetic_capture as synthetic_capture
+from ._time_offset import TimeOffsetInfo as TimeOffsetInfo
+from ._time_offset import estimate_time_offset as estimate_time_offset
+from ._time_offset import interpolate_poses as interpolate_poses
 
 __all__ = [
     "MIN_VIEWS",
@@ -39,4 +42,7 @@ __all__ = [
     "DEFAULT_RIG",
     "chessboard_points",
     "synthetic_capture",
+    "TimeOffsetInfo",
+    "estimate_time_offset",
+    "interpolate_poses",
 ]

@@ -20,6 +20,11 @@ _CHESSBOARD_SB_FLAGS = (
     cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
 )
 MIN_CHARUCO_CORNERS = 6
+# AprilTag corners: cv2.aruco's cornerSubPix stage (window 2*5+1 px), then edge lines.
+_TAG_SUBPIX_WIN = 5
+_TAG_EDGE_STEP_PX = 0.25  # sampling step across an edge
+# an edge-refined corner further than this from cornerSubPix's is dropped (cornerSubPix's kept)
+_TAG_EDGE_MAX_SHIFT_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -130,6 +135,100 @@ def _circles(gray, t: Target):
     return None, f"{what} {t.cols}x{t.rows} not found (tried dark and light circles)"
 
 
+def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples of float image ``img`` at pixel-centre coordinates (x, y), clamped."""
+    h, w = img.shape
+    x = np.clip(x, 0.0, w - 1.000001)
+    y = np.clip(y, 0.0, h - 1.000001)
+    x0, y0 = np.floor(x).astype(np.intp), np.floor(y).astype(np.intp)
+    fx, fy = x - x0, y - y0
+    top = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
+    bottom = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def _tag_edge_refine(gray: np.ndarray, q: np.ndarray, nbits: int, *, iters: int = 3):
+    """Refine a tag's 4 outer corners (4, 2) px by intersecting lines fitted to its edges.
+
+    Each corner is the intersection of two lines, each fitted (total least squares) to the
+    half of an adjacent outer edge nearest the corner: half edges keep the effect of lens
+    distortion small. An edge point is the centroid of the intensity gradient (dark inside
+    to bright outside) across the edge, within +-radius px of the current edge, with radius
+    0.45 of a cell (the tag's black border is one cell wide) clipped to [2, 8] px; points
+    within radius + 4 px of a corner are left out (the corner blurs them). Returns (4, 2), or
+    None when an edge gives too few points.
+
+    Why: cornerSubPix converges to where the image gradients are orthogonal to the offset,
+    which for an L-shaped (not X-shaped) corner under blur lies inside the tag: 0.2-0.5 px off
+    on blurred synthetic renders, where these edge lines are within about 0.05 px.
+    """
+    img = gray.astype(np.float64)
+    c = q.astype(np.float64).copy()
+    side = np.mean(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1))
+    radius = float(np.clip(0.45 * side / nbits, 2.0, 8.0))
+    u = np.arange(-radius, radius + _TAG_EDGE_STEP_PX / 2, _TAG_EDGE_STEP_PX)
+    u_mid = (u[1:] + u[:-1]) / 2
+    for _ in range(iters):
+        centre = c.mean(axis=0)
+        halves = {}
+        for k in range(4):
+            a, b = c[k], c[(k + 1) % 4]
+            length = float(np.linalg.norm(b - a))
+            if length < 4 * (radius + 4):
+                return None
+            d = (b - a) / length
+            n = np.array([d[1], -d[0]])
+            n = n if n @ (a - centre) > 0 else -n  # outward
+            s0 = (radius + 4) / length
+            for half, (lo, hi) in enumerate([(s0, 0.5), (0.5, 1 - s0)]):
+                p = a + np.arange(lo, hi, 1.0 / length)[:, None] * (b - a)
+                prof = _bilinear(img, p[:, None, 0] + u * n[0], p[:, None, 1] + u * n[1])
+                g = np.clip(np.diff(prof, axis=1), 0.0, None)
+                w = g.sum(axis=1)
+                ok = w > 0.25 * np.median(w)
+                off = (g @ u_mid) / np.where(w > 0, w, 1.0)
+                halves[k, half] = (p + off[:, None] * n)[ok]
+        new = np.empty_like(c)
+        for k in range(4):
+            normals, offsets = [], []
+            for P in (halves[(k - 1) % 4, 1], halves[k, 0]):
+                if len(P) < 3:
+                    return None
+                m = P.mean(axis=0)
+                normal = np.linalg.svd(P - m)[2][1]
+                normals.append(normal)
+                offsets.append(normal @ m)
+            A = np.array(normals)
+            if abs(np.linalg.det(A)) < 1e-3:
+                return None
+            new[k] = np.linalg.solve(A, np.array(offsets))
+        c = new
+    return c
+
+
+def _apriltag(gray, t: Target):
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    params.cornerRefinementWinSize = _TAG_SUBPIX_WIN
+    params.cornerRefinementMaxIterations = 100
+    params.cornerRefinementMinAccuracy = 0.01
+    dictionary = t.aruco_dictionary()
+    detector = cv2.aruco.ArucoDetector(dictionary, params)
+    corners, ids, _ = detector.detectMarkers(gray)
+    found = [] if ids is None else [int(i) for i in np.asarray(ids).ravel()]
+    hits = [k for k, i in enumerate(found) if i == t.tag_id]
+    what = f"AprilTag {t.family} id {t.tag_id}"
+    if not hits:
+        return None, f"{what} not found (found ids {sorted(found)})"
+    if len(hits) > 1:
+        return None, f"{what} seen {len(hits)} times; show the camera one copy of the tag"
+    q = np.asarray(corners[hits[0]], dtype=np.float64).reshape(4, 2)
+    refined = _tag_edge_refine(gray, q, dictionary.markerSize + 2)
+    if refined is not None and np.linalg.norm(refined - q, axis=1).max() <= _TAG_EDGE_MAX_SHIFT_PX:
+        q = refined
+    return (q, np.arange(4)), None
+
+
 def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") -> Detection:
     """Find ``target``'s points in one image.
 
@@ -139,7 +238,13 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
     stereo_calib sample), else ``cv2.findChessboardCornersSB``; all corners or nothing.
     ChArUco: ``cv2.aruco.CharucoDetector``; partial boards count when at least
     ``MIN_CHARUCO_CORNERS`` corners are found, ids sorted. Circle grids: ``cv2.findCirclesGrid``
-    on the image, then on its negative (light circles on dark). circle_cube is not supported
+    on the image, then on its negative (light circles on dark). apriltag:
+    ``cv2.aruco.ArucoDetector`` with the family's ``DICT_APRILTAG_*`` dictionary and
+    ``CORNER_REFINE_SUBPIX`` (window 11 px, 0.01 px), the tag ``tag_id`` picked (ids 0..3 =
+    ``target.points``: top-left, top-right, bottom-right, bottom-left of the upright tag, so a
+    turned tag keeps its ids), then each corner refined as the intersection of lines fitted to
+    the tag's outer edges (``_tag_edge_refine``; kept only if within 2 px of cornerSubPix's);
+    the reason names the ids found when the tag is not among them. circle_cube is not supported
     yet (the Detection says so). findChessboardCorners and findCirclesGrid cannot tell a board
     from its 180-degree turn (or a square grid from its 90-degree turn): for a board seen
     upside down the ids follow OpenCV's choice. ChArUco ids are unambiguous.
@@ -153,6 +258,8 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
         found, reason = _charuco(gray, t)
     elif t.kind in ("circles", "asymmetric_circles"):
         found, reason = _circles(gray, t)
+    elif t.kind == "apriltag":
+        found, reason = _apriltag(gray, t)
     else:
         found, reason = None, f"{t.kind} detection not supported yet"
     if found is None:

@@ -10,6 +10,9 @@ page's top-left corner), so the raster and the vector files agree:
         right in that order, ``margin_m`` apart, with white circles. Print it, cut out each face
         and stick it on the cube face it is named after, seen from outside the cube with its
         grid x (columns) to the right and grid y (rows) down.
+    apriltag: the tag as ``cv2.aruco.generateImageMarker`` draws it (one-bit black border), its
+        black square ``tag_size_m`` wide. The white margin is the tag's quiet zone: keep
+        ``margin_m`` at least one cell (``tag_size_m / 8`` for 36h11) when cutting it out.
 Around the pattern is a white margin of ``margin_m``.
 """
 
@@ -46,7 +49,6 @@ def _layout(t: Target, margin_m: float):
         board = t.charuco_board()
         dictionary = board.getDictionary()
         nbits = dictionary.markerSize + 2
-        cell = t.marker_m / nbits
         corners = [np.asarray(c, dtype=np.float64).reshape(4, 3) for c in board.getObjPoints()]
         has_marker = set()
         markers = []
@@ -63,22 +65,15 @@ def _layout(t: Target, margin_m: float):
                 if (r, c) not in has_marker:
                     shapes.append(("rect", m + c * s, m + r * s, s, s, 0))
         for x0, y0, bits in markers:
-            shapes.append(("rect", x0, y0, t.marker_m, t.marker_m, 0))
-            for r in range(nbits):
-                row = bits[r] > 127
-                c = 0
-                while c < nbits:  # merge runs of white cells into one rectangle
-                    if not row[c]:
-                        c += 1
-                        continue
-                    c1 = c
-                    while c1 < nbits and row[c1]:
-                        c1 += 1
-                    shapes.append(
-                        ("rect", x0 + c * cell, y0 + r * cell, (c1 - c) * cell, cell, 255)
-                    )
-                    c = c1
+            shapes.extend(_marker_shapes(x0, y0, t.marker_m, bits))
         page_xy = t.points[:, :2] + m
+    elif t.kind == "apriltag":
+        w = h = t.tag_size_m
+        dictionary = t.aruco_dictionary()
+        nbits = dictionary.markerSize + 2
+        bits = dictionary.generateImageMarker(int(t.tag_id), nbits, borderBits=1)
+        shapes = _marker_shapes(m, m, t.tag_size_m, bits)
+        page_xy = t.points[:, :2] + (m + t.tag_size_m / 2)
     elif t.kind in ("circles", "asymmetric_circles"):
         d = t.diameter_m
         pts = t.points[:, :2]
@@ -103,6 +98,30 @@ def _layout(t: Target, margin_m: float):
     else:  # pragma: no cover - Target validates kind
         raise TargetError(f"cannot render kind {t.kind!r}")
     return w + 2 * m, h + 2 * m, shapes, np.asarray(page_xy, dtype=np.float64)
+
+
+def _marker_shapes(x0: float, y0: float, side: float, bits: np.ndarray) -> list:
+    """A black ``side`` square at (x0, y0) (page metres) with the white cells of ``bits``.
+
+    bits: (n, n) uint8 image of the marker, one pixel per cell (``generateImageMarker(id, n)``).
+    Runs of white cells along a row are merged into one rectangle.
+    """
+    nbits = bits.shape[0]
+    cell = side / nbits
+    shapes = [("rect", x0, y0, side, side, 0)]
+    for r in range(nbits):
+        row = bits[r] > 127
+        c = 0
+        while c < nbits:
+            if not row[c]:
+                c += 1
+                continue
+            c1 = c
+            while c1 < nbits and row[c1]:
+                c1 += 1
+            shapes.append(("rect", x0 + c * cell, y0 + r * cell, (c1 - c) * cell, cell, 255))
+            c = c1
+    return shapes
 
 
 def _check_options(dpi, margin_m):

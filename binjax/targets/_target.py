@@ -11,7 +11,15 @@ import yaml
 
 from ..errors import BinjaxError
 
-KINDS = ("chessboard", "charuco", "circles", "asymmetric_circles", "circle_cube")
+KINDS = ("chessboard", "charuco", "circles", "asymmetric_circles", "circle_cube", "apriltag")
+
+# AprilTag families OpenCV's aruco module knows -> its dictionary constant.
+APRILTAG_FAMILIES = {
+    "16h5": "DICT_APRILTAG_16h5",
+    "25h9": "DICT_APRILTAG_25h9",
+    "36h10": "DICT_APRILTAG_36h10",
+    "36h11": "DICT_APRILTAG_36h11",
+}
 
 # Cube faces: name -> (origin, u, v) in the cube frame (the cube fills [0, size_m]^3). A face's
 # circle grid runs along u (columns, "x") and v (rows, "y"); u x v is the inward normal, so each
@@ -34,6 +42,9 @@ _OPTIONAL = {
     "circle_diameter_m": ("circles", "asymmetric_circles", "circle_cube"),
     "size_m": ("circle_cube",),
     "faces": ("circle_cube",),
+    "family": ("apriltag",),
+    "tag_id": ("apriltag",),
+    "tag_size_m": ("apriltag",),
 }
 _COLS_MEANING = {
     "chessboard": "inner corners along x",
@@ -41,6 +52,7 @@ _COLS_MEANING = {
     "circles": "circles along x",
     "asymmetric_circles": "circles per row",
     "circle_cube": "circles along a face's x",
+    "apriltag": "1 for a single tag",
 }
 
 
@@ -76,13 +88,22 @@ class Target:
         dictionary, marker_m, legacy_pattern: charuco only: ``cv2.aruco`` dictionary name
             (e.g. ``"DICT_5X5_100"``), marker side, and OpenCV's pre-4.6 layout flag.
         circle_diameter_m: circle kinds; default ``spacing_m / 2``.
+        family, tag_id, tag_size_m: apriltag only: the AprilTag family (``"16h5"``,
+            ``"25h9"``, ``"36h10"`` or ``"36h11"``, OpenCV's ``DICT_APRILTAG_*``), the tag's
+            id, and the side of its black square (the outer edge of the black border, not
+            counting the white quiet zone).
+            An apriltag target is one tag: ``cols`` and ``rows`` must be 1 and ``spacing_m``
+            equal to ``tag_size_m`` (kept so every target file has the same required fields;
+            ``tag_size_m`` defaults to ``spacing_m``).
         size_m, faces: circle_cube only: cube edge, and the patterned faces in point order,
             each one of ``CUBE_FACES`` (``"-z"`` is the plane z=0 etc.).
         source: the file the target was loaded from, if any (not compared).
 
     The target frame: x along the columns, y along the rows (down on the printed page), z into
     the board; the origin is the first point (chessboard, circles) or the board's top-left
-    outer corner (charuco), or the cube's corner (circle_cube, the cube fills ``[0, size_m]^3``).
+    outer corner (charuco), or the cube's corner (circle_cube, the cube fills ``[0, size_m]^3``),
+    or the tag's centre (apriltag: x to the right of the upright tag, y down, z into the tag;
+    note that OpenCV's ``estimatePoseSingleMarkers`` uses y up, z out of the tag instead).
     """
 
     name: str
@@ -96,11 +117,16 @@ class Target:
     circle_diameter_m: float | None = None
     size_m: float | None = None
     faces: tuple[str, ...] | None = None
+    family: str | None = None
+    tag_id: int | None = None
+    tag_size_m: float | None = None
     source: Path | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if isinstance(self.faces, list):
             object.__setattr__(self, "faces", tuple(self.faces))
+        if self.kind == "apriltag" and self.tag_size_m is None:
+            object.__setattr__(self, "tag_size_m", self.spacing_m)
         _check_values(self)
 
     @property
@@ -126,8 +152,16 @@ class Target:
                 as ``cv2.aruco.CharucoBoard.getChessboardCorners()`` (which is float32).
             asymmetric_circles: ``((2 j + i % 2) s, i s, 0)``, N = cols * rows.
             circle_cube: each face of ``faces`` in turn, its grid centred on the face.
+            apriltag: the 4 outer corners of the tag's black square, ``h = tag_size_m / 2``:
+                ``(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)``, i.e. top-left, top-right,
+                bottom-right, bottom-left of the upright tag: OpenCV ArUco's corner order.
         """
         s = self.spacing_m
+        if self.kind == "apriltag":
+            h = self.tag_size_m / 2
+            pts = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+            pts.setflags(write=False)
+            return pts
         if self.kind == "charuco":
             nx, ny, offset = self.cols - 1, self.rows - 1, 1
         else:
@@ -155,6 +189,14 @@ class Target:
         a0, b0 = self.face_offset_m()
         a, b = ab[:, :1] + a0, ab[:, 1:2] + b0
         return origin * self.size_m + a * u + b * v
+
+    def aruco_dictionary(self):
+        """The ``cv2.aruco.Dictionary`` of a charuco board or an apriltag's family."""
+        if self.kind == "charuco":
+            return _aruco_dictionary(self.dictionary)
+        if self.kind == "apriltag":
+            return _aruco_dictionary(APRILTAG_FAMILIES[self.family])
+        raise TargetError(f"target {self.name!r} is a {self.kind}: it has no ArUco dictionary")
 
     def charuco_board(self):
         """A new ``cv2.aruco.CharucoBoard`` for a charuco target (TargetError for other kinds)."""
@@ -186,7 +228,10 @@ def _check_values(t: Target) -> None:
         )
     for key in ("cols", "rows"):
         v = getattr(t, key)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 2:
+        if t.kind == "apriltag":
+            if not isinstance(v, int) or isinstance(v, bool) or v != 1:
+                raise TargetError(f"field {key!r} must be 1 for an apriltag (one tag), got {v!r}")
+        elif not isinstance(v, int) or isinstance(v, bool) or v < 2:
             raise TargetError(f"field {key!r} must be an integer >= 2, got {v!r}")
     if not _is_number(t.spacing_m) or t.spacing_m <= 0:
         raise TargetError(
@@ -195,7 +240,7 @@ def _check_values(t: Target) -> None:
     for key, kinds in _OPTIONAL.items():
         if t.kind not in kinds and getattr(t, key) not in (None, False):
             raise TargetError(f"field {key!r} applies only to {' / '.join(kinds)}, not {t.kind}")
-    for key in ("marker_m", "circle_diameter_m", "size_m"):
+    for key in ("marker_m", "circle_diameter_m", "size_m", "tag_size_m"):
         v = getattr(t, key)
         if v is not None and (not _is_number(v) or v <= 0):
             raise TargetError(f"field {key!r} must be a positive number of metres, got {v!r}")
@@ -221,6 +266,8 @@ def _check_values(t: Target) -> None:
                 f"field 'dictionary': a {t.cols}x{t.rows} board needs {needed} markers but"
                 f" {t.dictionary} has {dictionary.bytesList.shape[0]}"
             )
+    if t.kind == "apriltag":
+        _check_apriltag(t)
     d = t.diameter_m
     if t.kind == "circles" and d >= t.spacing_m:
         raise TargetError(
@@ -255,6 +302,29 @@ def _check_values(t: Target) -> None:
                     f"field {key!r}: {n} circles at spacing_m {t.spacing_m} with diameter {d}"
                     f" span {extent:.6g} m, more than the cube's size_m {t.size_m}"
                 )
+
+
+def _check_apriltag(t: Target) -> None:
+    if t.family is None:
+        raise TargetError("apriltag target needs field 'family' (e.g. 36h11)")
+    if t.family not in APRILTAG_FAMILIES:
+        raise TargetError(
+            f"field 'family': unknown AprilTag family {t.family!r};"
+            f" choose one of {', '.join(APRILTAG_FAMILIES)}"
+        )
+    if t.tag_id is None:
+        raise TargetError("apriltag target needs field 'tag_id' (the id printed on the tag)")
+    n = t.aruco_dictionary().bytesList.shape[0]
+    if not isinstance(t.tag_id, int) or isinstance(t.tag_id, bool) or not 0 <= t.tag_id < n:
+        raise TargetError(
+            f"field 'tag_id' must be an integer from 0 to {n - 1} (family {t.family}),"
+            f" got {t.tag_id!r}"
+        )
+    if not math.isclose(t.spacing_m, t.tag_size_m, rel_tol=1e-9, abs_tol=0.0):
+        raise TargetError(
+            f"field 'spacing_m' ({t.spacing_m}) must equal tag_size_m ({t.tag_size_m}) for an"
+            " apriltag: both are the side of the tag's black square"
+        )
 
 
 def _target_dirs() -> list[Path]:
@@ -300,7 +370,7 @@ def _parse(raw: Any, source: Path) -> Target:
         if key not in raw:
             raise TargetError(f"missing field {key!r}")
     kw = dict(raw)
-    for key in ("name", "kind", "dictionary"):
+    for key in ("name", "kind", "dictionary", "family"):
         if key in kw and not isinstance(kw[key], str):
             raise TargetError(f"field {key!r} must be a string, got {kw[key]!r}")
     for key in ("cols", "rows"):
@@ -308,7 +378,7 @@ def _parse(raw: Any, source: Path) -> Target:
             kind = kw["kind"]
             meaning = f" ({_COLS_MEANING[kind]})" if key == "cols" and kind in _COLS_MEANING else ""
             raise TargetError(f"field {key!r}{meaning} must be an integer, got {kw[key]!r}")
-    for key in ("spacing_m", "marker_m", "circle_diameter_m", "size_m"):
+    for key in ("spacing_m", "marker_m", "circle_diameter_m", "size_m", "tag_size_m"):
         if key in kw:
             if not _is_number(kw[key]):
                 raise TargetError(f"field {key!r} must be a number of metres, got {kw[key]!r}")
