@@ -13,7 +13,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from ._problem import Observations, RigParams, predict_view, reprojection_errors
+from ..camera import project
+from ..lie import transform_point_rt
+from ._problem import Observations, RigParams, reprojection_errors
 
 
 class LMInfo(eqx.Module):
@@ -50,27 +52,52 @@ def _join(c, poses, like: RigParams) -> RigParams:
 
 
 def _normal_equations(c, poses, obs: Observations, like: RigParams, lensmodel: str):
-    """Per-view residuals and the blocks of J^T J and J^T r."""
+    """Cost 0.5*sum(r^2) and the blocks (U, W, V, gc, gp) of J^T J and J^T r.
 
-    def view_residual(c_, pose, q, w):
-        p = _join(c_, pose[None], like)
-        pred = predict_view(p.intrinsics, p.rt_cam_cam0, pose, obs.p_target, lensmodel=lensmodel)
-        return ((pred - q) * w[..., None]).ravel()
+    Camera k's residuals depend only on its own intrinsics, its ``rt_camk_cam0`` and the view
+    pose, so each camera's Jacobian is taken over those alone (15 or 21 tangents rather than
+    the whole shared vector) and scattered into the shared blocks.
+    """
+    n_cams, ni = like.intrinsics.shape
+    n_int = n_cams * ni
+    intr = c[:n_int].reshape(n_cams, ni)
+    ext = c[n_int:].reshape(n_cams - 1, 6)
+    to_frame = jax.vmap(transform_point_rt, (None, 0))
 
-    def view_blocks(pose, q, w):
-        r = view_residual(c, pose, q, w)
-        Jc, Jp = jax.jacfwd(view_residual, argnums=(0, 1))(c, pose, q, w)
-        return r, Jc, Jp
+    def predict(pose, a, *e):
+        p = to_frame(pose, obs.p_target)
+        p = to_frame(e[0], p) if e else p
+        return project(p, a, lensmodel=lensmodel).reshape(-1)
 
-    q = jnp.swapaxes(obs.q, 0, 1)  # views first
-    w = jnp.swapaxes(obs.weight, 0, 1)
-    r, Jc, Jp = jax.vmap(view_blocks)(poses, q, w)
-    U = jnp.einsum("vmi,vmj->ij", Jc, Jc)
-    W = jnp.einsum("vmi,vmj->vij", Jc, Jp)
-    V = jnp.einsum("vmi,vmj->vij", Jp, Jp)
-    gc = jnp.einsum("vmi,vm->i", Jc, r)
-    gp = jnp.einsum("vmi,vm->vi", Jp, r)
-    return 0.5 * jnp.sum(r * r), (U, W, V, gc, gp)
+    n_c = c.shape[0]
+    U = jnp.zeros((n_c, n_c), c.dtype)
+    W = jnp.zeros((poses.shape[0], n_c, 6), c.dtype)
+    gc = jnp.zeros(n_c, c.dtype)
+    V = jnp.zeros((poses.shape[0], 6, 6), c.dtype)
+    gp = jnp.zeros((poses.shape[0], 6), c.dtype)
+    cost = jnp.zeros((), c.dtype)
+    for k in range(n_cams):
+        own = (intr[k],) if k == 0 else (intr[k], ext[k - 1])
+        idx = jnp.arange(k * ni, (k + 1) * ni)
+        if k > 0:
+            idx = jnp.concatenate([idx, n_int + 6 * (k - 1) + jnp.arange(6)])
+        q = obs.q[k].reshape(poses.shape[0], -1)  # (views, points * 2)
+        w = jnp.repeat(obs.weight[k], 2, axis=-1)
+
+        def blocks(pose, q, w, own=own):
+            r = (predict(pose, *own) - q) * w
+            J = jax.jacfwd(predict, argnums=tuple(range(len(own) + 1)))(pose, *own)
+            Jc = jnp.concatenate(J[1:], axis=1) * w[:, None]
+            return r, Jc, J[0] * w[:, None]
+
+        r, Jc, Jp = jax.vmap(blocks)(poses, q, w)
+        U = U.at[idx[:, None], idx[None, :]].add(jnp.einsum("vmi,vmj->ij", Jc, Jc))
+        W = W.at[:, idx, :].add(jnp.einsum("vmi,vmj->vij", Jc, Jp))
+        gc = gc.at[idx].add(jnp.einsum("vmi,vm->i", Jc, r))
+        V = V + jnp.einsum("vmi,vmj->vij", Jp, Jp)
+        gp = gp + jnp.einsum("vmi,vm->vi", Jp, r)
+        cost = cost + 0.5 * jnp.sum(r * r)
+    return cost, (U, W, V, gc, gp)
 
 
 def _masked(blocks, mc, mp):

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..camera import project
-from ..lie import compose_rt, transform_point_rt
+from ..lie import transform_point_rt
 
 
 class RigParams(eqx.Module):
@@ -54,9 +54,11 @@ def predict_view(
 ) -> Float[Array, "cams points 2"]:
     """Predicted pixels of every target point in every camera for one view."""
 
+    p_cam0 = jax.vmap(transform_point_rt, in_axes=(None, 0))(rt_cam0_target, p_target)
+
     def one_camera(intr, rt_cam_cam0_k):
-        rt_cam_target = compose_rt(rt_cam_cam0_k, rt_cam0_target)
-        p_cam = jax.vmap(transform_point_rt, in_axes=(None, 0))(rt_cam_target, p_target)
+        # two rigid transforms, not compose_rt: no rotation-matrix -> vector round trip
+        p_cam = jax.vmap(transform_point_rt, in_axes=(None, 0))(rt_cam_cam0_k, p_cam0)
         return project(p_cam, intr, lensmodel=lensmodel)
 
     return jax.vmap(one_camera)(intrinsics, rt_cam_cam0_all(rt_cam_cam0))
