@@ -33,13 +33,16 @@ def real_corners():
     return q, seen, np.asarray(target.points, dtype=np.float64), [tuple(s) for s in sizes]
 
 
-def opencv_stereo(q, weight, p_target, imagersizes):
+def opencv_stereo(q, weight, p_target, imagersizes, times: dict | None = None):
     """OpenCV's own pipeline on the same corners: calibrateCamera per camera, then
     stereoCalibrate with flags=0 (intrinsics refined jointly), default criteria.
 
     Only points seen in both cameras of a view are used (stereoCalibrate takes one object
-    point list per view). Returns (rms_stereo, K0, D0, K1, D1, R, T, rms_cam0, rms_cam1); rms
-    in OpenCV's convention sqrt(mean over observations of dx^2 + dy^2).
+    point list per view). ``times`` (optional) collects the two stages' seconds.
+
+    Returns:
+        (rms_stereo, K0, D0, K1, D1, R, T, rms_cam0, rms_cam1); rms in OpenCV's convention,
+        sqrt(mean over observations of dx^2 + dy^2).
     """
     both = (weight[0] > 0) & (weight[1] > 0)
     obj, img0, img1 = [], [], []
@@ -48,11 +51,16 @@ def opencv_stereo(q, weight, p_target, imagersizes):
         obj.append(p_target[m].astype(np.float32)[:, None])
         img0.append(q[0, v][m].astype(np.float32)[:, None])
         img1.append(q[1, v][m].astype(np.float32)[:, None])
+    t0 = time.perf_counter()
     r0, K0, D0, _, _ = cv2.calibrateCamera(obj, img0, tuple(imagersizes[0]), None, None)
     r1, K1, D1, _, _ = cv2.calibrateCamera(obj, img1, tuple(imagersizes[1]), None, None)
+    t1 = time.perf_counter()
     rms, K0, D0, K1, D1, R, T, _, _ = cv2.stereoCalibrate(
         obj, img0, img1, K0, D0, K1, D1, tuple(imagersizes[0]), flags=0
     )
+    if times is not None:
+        times.setdefault("calibrateCamera", []).append(t1 - t0)
+        times.setdefault("stereoCalibrate", []).append(time.perf_counter() - t1)
     return rms, K0, D0, K1, D1, R, T, r0, r1
 
 

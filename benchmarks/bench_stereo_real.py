@@ -34,6 +34,7 @@ def main():
 
     solve = jax.jit(functools.partial(bc.solve, lensmodel=LENSMODEL))
     timings = {"seed": [], "solve": []}
+    cv_times = {}
     last = {}
 
     def binjax_path():
@@ -49,11 +50,11 @@ def main():
         last.update(params=params, info=info, obs=obs)
 
     def opencv_path():
-        last["cv"] = opencv_stereo(q, seen, p_target, sizes)
+        last["cv"] = opencv_stereo(q, seen, p_target, sizes, cv_times)
 
     binjax_path()  # compile (not timed)
     opencv_path()
-    for v in timings.values():
+    for v in (*timings.values(), *cv_times.values()):
         v.clear()
     t = interleaved({"binjax": binjax_path, "opencv": opencv_path}, args.repeats)
 
@@ -65,6 +66,13 @@ def main():
         ("binjax seed_rig", ms(seed_min), ms(seed_med), f"{seed_med / cv_med:.2f}x"),
         ("binjax solve (jitted)", ms(solve_min), ms(solve_med), f"{solve_med / cv_med:.2f}x"),
         ("binjax seed + solve", ms(bj_min), ms(bj_med), f"{bj_med / cv_med:.2f}x"),
+        *(
+            (f"OpenCV {k}", ms(stats(v)[0]), ms(stats(v)[1]), f"{stats(v)[1] / cv_med:.2f}x")
+            for k, v in (
+                ("calibrateCamera x2", cv_times["calibrateCamera"]),
+                ("stereoCalibrate", cv_times["stereoCalibrate"]),
+            )
+        ),
         ("OpenCV calib x2 + stereo", ms(cv_min), ms(cv_med), "1.00x"),
     ]
     print(f"\nwarm timings, {args.repeats} interleaved repeats (ratio = median / OpenCV median)")
@@ -80,8 +88,9 @@ def main():
     baseline_bj = float(np.linalg.norm(np.asarray(params.rt_cam_cam0)[0, 3:]))
     baseline_cv = float(np.linalg.norm(T))
     print(
-        f"\nRMS (OpenCV convention sqrt(mean(dx^2+dy^2))): binjax {rms_opencv(err, seen):.6f} px"
-        f"  OpenCV stereoCalibrate {rms_cv:.6f} px  (per-camera calibrateCamera seeds:"
+        f"\nRMS (OpenCV convention sqrt(mean(dx^2+dy^2))): binjax {rms_opencv(err, seen):.7f} px"
+        f"  OpenCV stereoCalibrate {rms_cv:.7f} px  (diff {rms_opencv(err, seen) - rms_cv:+.1e};"
+        f" per-camera calibrateCamera alone:"
         f" {r0:.4f}, {r1:.4f})"
     )
     print(

@@ -1,6 +1,6 @@
 """64 synthetic stereo calibrations in ONE jit(vmap(solve)) call vs a Python loop over OpenCV.
 
-    .venv/bin/python benchmarks/bench_vmap.py [--n 64] [--views 20] [--repeats 3] [--investigate]
+    .venv/bin/python benchmarks/bench_vmap.py [--n 64] [--views 20] [--repeats 3]
 
 Problems: ``synthetic_capture`` vmapped over N keys (DEFAULT_RIG, 640x480, opencv5, 0.3 px
 noise, 20 views). A point is used where it lies inside 640x480 in both cameras (OpenCV's
@@ -9,15 +9,23 @@ binjax: (i) the vmapped solve alone from seeds computed beforehand with ``seed_r
 ``seed_rig`` for all N plus the vmapped solve. OpenCV: per problem ``calibrateCamera`` x2 +
 ``stereoCalibrate(flags=0)``. Target: binjax >= 5x faster than the OpenCV loop.
 
-Diagnostic row (always): the same solves run one after another inside one jitted
-``lax.map`` (no batching), to separate what vmap itself costs. ``--investigate`` adds: the
-lockstep cost of the batched while_loop, the per-problem cost of one Jacobian evaluation at
-batch 1 vs N, and the prototype Jacobian of ``_proto_normal_equations.py`` monkeypatched in.
+Diagnostic rows (always): the same solves run one after another inside one jitted
+``lax.map`` (no batching), to separate what vmap itself costs; and that ``lax.map`` split
+over one XLA CPU device per core with ``shard_map`` (one jitted call, both cores busy).
 """
 
 import argparse
 import functools
+import os
+import sys
 import time
+
+# Split the host into one XLA device per core (before jax is imported) for the shard_map
+# diagnostic row; the single-device rows are unaffected (they run on device 0).
+if "jax" not in sys.modules:
+    os.environ.setdefault(
+        "XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    )
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +34,6 @@ from _common import LENSMODEL, interleaved, opencv_stereo, rms_opencv, stats
 from _common import table as fmt_table
 
 import binjax.calib as bc
-from binjax.calib import _lm
 
 SIZE = (640, 480)
 
@@ -59,12 +66,33 @@ def timed_first(f, *a):
     return out, time.perf_counter() - t0
 
 
+def solvers(n):
+    """jit(vmap(solve)), jit(lax.map(solve)) and lax.map split over the CPU devices."""
+    solve_one = functools.partial(bc.solve, lensmodel=LENSMODEL)
+
+    def seq(s, o):
+        return jax.lax.map(lambda a: solve_one(*a), (s, o))
+
+    devices = jax.devices()
+    n_dev = max(d for d in range(1, len(devices) + 1) if n % d == 0)
+    mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("b",))
+    spec = jax.sharding.PartitionSpec("b")
+    # check_vma=False: solve's initial Jacobian blocks are fresh zeros (not device-varying),
+    # which shard_map's default check rejects
+    shard = jax.shard_map(seq, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+    return {
+        "vmap": jax.jit(jax.vmap(solve_one)),
+        "lax.map": jax.jit(seq),
+        "shard": jax.jit(shard),
+        "n_dev": n_dev,
+    }
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--views", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--investigate", action="store_true")
     args = ap.parse_args()
     n = args.n
 
@@ -75,12 +103,16 @@ def main():
     )
     obs = batched_obs(q, w, p)
     seeds = seed_all(q, w, p)
-    solve_one = functools.partial(bc.solve, lensmodel=LENSMODEL)
-    vsolve = jax.jit(jax.vmap(solve_one))
-    msolve = jax.jit(lambda s, o: jax.lax.map(lambda a: solve_one(*a), (s, o)))
+    sol = solvers(n)
+    vsolve, msolve, ssolve = sol["vmap"], sol["lax.map"], sol["shard"]
+    n_dev = sol["n_dev"]
     (params, info), t_vc = timed_first(vsolve, seeds, obs)
     _, t_mc = timed_first(msolve, seeds, obs)
-    print(f"compile + first call: vmapped {t_vc:.1f} s, lax.map {t_mc:.1f} s (not in the table)")
+    _, t_sc = timed_first(ssolve, seeds, obs)
+    print(
+        f"compile + first call (not in the table): vmapped {t_vc:.1f} s, lax.map {t_mc:.1f} s,"
+        f" shard_map {t_sc:.1f} s"
+    )
 
     cv = {}
 
@@ -92,6 +124,7 @@ def main():
         "vmap": lambda: jax.block_until_ready(vsolve(seeds, obs)),
         "seed+vmap": lambda: jax.block_until_ready(vsolve(seed_all(q, w, p), obs)),
         "lax.map": lambda: jax.block_until_ready(msolve(seeds, obs)),
+        "shard": lambda: jax.block_until_ready(ssolve(seeds, obs)),
         "opencv": opencv_loop,
     }
     t = interleaved(fns, args.repeats)
@@ -102,6 +135,7 @@ def main():
         "vmap": "(i) jit(vmap(solve)), seeds given",
         "seed+vmap": f"(ii) seed_rig x{n} + jit(vmap(solve))",
         "lax.map": "diag: jit(lax.map(solve)), sequential",
+        "shard": f"diag: shard_map(lax.map) on {n_dev} CPU devices",
         "opencv": f"OpenCV loop x{n} (calib x2 + stereo)",
     }
     rows = [
@@ -129,81 +163,6 @@ def main():
             f"target >= 5x faster than the OpenCV loop, {name}: {r:.2f}x -> "
             f"{'MET' if r >= 5 else 'NOT MET'}"
         )
-
-    if args.investigate:
-        investigate(seeds, obs, info, med, vsolve, msolve)
-
-
-def investigate(seeds, obs, info, med, vsolve, msolve):
-    n = obs.q.shape[0]
-    steps = np.asarray(info.steps)
-    print("\n--- investigation ---")
-    print(
-        f"lockstep: a batched while_loop runs until the slowest problem stops ({steps.max()}"
-        f" iterations for all) vs {steps.mean():.2f} on average: x{steps.max() / steps.mean():.2f}"
-        " work. Under vmap the lax.cond around the Jacobian becomes a select, so the"
-        " Jacobian is evaluated at every iteration, rejected steps included."
-    )
-
-    def ne(fn):
-        def f(s, o):
-            c, poses = _lm._split(s)
-            return fn(c, poses, o, s, LENSMODEL)
-
-        return f
-
-    from _proto_normal_equations import normal_equations_fast
-
-    s0, o0 = jax.tree.map(lambda x: x[0], seeds), jax.tree.map(lambda x: x[0], obs)
-    a = jax.jit(ne(_lm._normal_equations))(s0, o0)
-    b = jax.jit(ne(normal_equations_fast))(s0, o0)
-    rel = max(
-        float(jnp.max(jnp.abs(x - y)) / jnp.max(jnp.abs(x)))
-        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
-    )
-    print(f"prototype normal equations == binjax's: max relative difference {rel:.1e}")
-    fns = {}
-    for tag, fn in (("binjax", _lm._normal_equations), ("prototype", normal_equations_fast)):
-        one, batch = jax.jit(ne(fn)), jax.jit(jax.vmap(ne(fn)))
-        jax.block_until_ready((one(s0, o0), batch(seeds, obs)))
-        fns[f"{tag} B=1"] = lambda one=one: jax.block_until_ready(one(s0, o0))
-        fns[f"{tag} B={n}"] = lambda batch=batch: jax.block_until_ready(batch(seeds, obs))
-    te = interleaved(fns, 9)
-    rows = []
-    for k, v in te.items():
-        per = stats(v)[1] / (n if k.endswith(f"B={n}") else 1)
-        rows.append((k, f"{1e3 * per:.2f} ms"))
-    print("\none Jacobian + normal-equation evaluation, median per problem:")
-    print(fmt_table(rows, ("evaluation", "per problem")))
-
-    # whole solves with the prototype monkeypatched in (binjax's file is not touched)
-    orig = _lm._normal_equations
-    _lm._normal_equations = normal_equations_fast
-    try:
-        solve_one = functools.partial(bc.solve, lensmodel=LENSMODEL)
-        pv = jax.jit(jax.vmap(solve_one))
-        pm = jax.jit(lambda s, o: jax.lax.map(lambda a: solve_one(*a), (s, o)))
-        (pp, pinfo), tc = timed_first(pv, seeds, obs)
-        jax.block_until_ready(pm(seeds, obs))
-    finally:
-        _lm._normal_equations = orig
-    run = {
-        "jit(vmap(solve)) binjax": vsolve,
-        "jit(vmap(solve)) prototype": pv,
-        "jit(lax.map(solve)) binjax": msolve,
-        "jit(lax.map(solve)) prototype": pm,
-    }
-    tp = interleaved(
-        {k: (lambda f=f: jax.block_until_ready(f(seeds, obs))) for k, f in run.items()}, 3
-    )
-    cvm = med["opencv"]
-    print(
-        f"\nprototype whole solve ({n} problems; compile + first vmapped call {tc:.1f} s;"
-        f" same costs: max |diff| {float(jnp.max(jnp.abs(pinfo.cost - info.cost))):.1e});"
-        " OpenCV loop median from the main table"
-    )
-    rows = [(k, f"{stats(v)[1]:.2f} s", f"{cvm / stats(v)[1]:.2f}x") for k, v in tp.items()]
-    print(fmt_table(rows, ("path", "median", "OpenCV / this")))
 
 
 if __name__ == "__main__":
