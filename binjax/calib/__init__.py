@@ -2,12 +2,24 @@
 
 Parameters live in one pytree (``RigParams``); ``solve`` is pure JAX (jit / vmap over
 problems); ``calibrate`` adds OpenCV seeds, outlier rejection, covariance and reports.
+``calibrate_handeye`` joins one camera to a robot (eye-in-hand or eye-to-hand): OpenCV's
+closed forms as seeds, then an LM refinement of the whole chain in image space.
 """
 
 from .. import _jax  # noqa: F401
 from ._calibrate import MIN_VIEWS as MIN_VIEWS
 from ._calibrate import Calibration as Calibration
 from ._calibrate import calibrate as calibrate
+from ._handeye import HANDEYE_CLOSED_FORMS as HANDEYE_CLOSED_FORMS
+from ._handeye import HANDEYE_MODES as HANDEYE_MODES
+from ._handeye import MIN_HANDEYE_VIEWS as MIN_HANDEYE_VIEWS
+from ._handeye import HandEyeResult as HandEyeResult
+from ._handeye import calibrate_handeye as calibrate_handeye
+from ._handeye import consensus_pose as consensus_pose
+from ._handeye import handeye_closed_forms as handeye_closed_forms
+from ._handeye_synth import HANDEYE_ROBOTS as HANDEYE_ROBOTS
+from ._handeye_synth import HandEyeCapture as HandEyeCapture
+from ._handeye_synth import synthetic_handeye as synthetic_handeye
 from ._lm import FreeMask as FreeMask
 from ._lm import LMInfo as LMInfo
 from ._lm import all_free as all_free
@@ -29,6 +41,16 @@ __all__ = [
     "MIN_VIEWS",
     "Calibration",
     "calibrate",
+    "HANDEYE_CLOSED_FORMS",
+    "HANDEYE_MODES",
+    "MIN_HANDEYE_VIEWS",
+    "HandEyeResult",
+    "calibrate_handeye",
+    "consensus_pose",
+    "handeye_closed_forms",
+    "HANDEYE_ROBOTS",
+    "HandEyeCapture",
+    "synthetic_handeye",
     "FreeMask",
     "LMInfo",
     "all_free",

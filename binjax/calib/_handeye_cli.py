@@ -1,0 +1,283 @@
+"""``binjax handeye``: images + robot pose files -> hand-eye calibration -> OUTDIR.
+
+Views pair an image with a robot pose by the number in both file names
+(``franka_image-3.png`` <-> ``franka_pose_rPe_3.yaml``), or by order when every pose is in one
+file. Nothing is written unless the whole calibration succeeds.
+"""
+
+import glob
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..targets import Target
+from ._handeye import _FRAMES, MIN_HANDEYE_VIEWS, HandEyeResult, calibrate_handeye
+
+_LAST_INT = re.compile(r"(\d+)(?!.*\d)")
+
+
+def _number(path: Path) -> int | None:
+    m = _LAST_INT.search(path.stem)
+    return int(m.group(1)) if m else None
+
+
+def pair_images_poses(
+    images: list[Path], numbers: list[int | None], T_base_flange: np.ndarray
+) -> tuple[list[Path], np.ndarray, list[str]]:
+    """Pair images with robot poses: by the number in the file names, or by order.
+
+    Args:
+        images: image files (sorted); numbers: per pose, the number in its file's name, or
+            None for every pose of a single multi-pose file; T_base_flange: (N, 4, 4).
+
+    Returns:
+        (images, T_base_flange, pose labels) of the paired views, in image-number order.
+
+    Raises:
+        InputError: counts or numbers that do not match (every unmatched file is named).
+    """
+    T_base_flange = np.asarray(T_base_flange, dtype=np.float64)
+    if all(n is None for n in numbers):  # one file, poses in image order
+        if len(numbers) != len(images):
+            raise InputError(
+                f"{len(numbers)} poses in the pose file but {len(images)} images: the pose"
+                " file must hold one pose per image, in the images' (sorted) order"
+            )
+        return list(images), T_base_flange, [f"pose line {i + 1}" for i in range(len(images))]
+    if any(n is None for n in numbers):
+        raise InputError("some pose file names carry no number; name them like pose_3.yaml")
+    img_num = {}
+    for p in images:
+        n = _number(p)
+        if n is None:
+            raise InputError(f"image {p.name} has no number in its name to pair it with a pose")
+        if n in img_num:
+            raise InputError(f"images {img_num[n].name} and {p.name} carry the same number {n}")
+        img_num[n] = p
+    pose_num = {n: i for i, n in enumerate(numbers)}
+    if len(pose_num) != len(numbers):
+        raise InputError("two pose files carry the same number; one pose per view")
+    only_img = sorted(set(img_num) - set(pose_num))
+    only_pose = sorted(set(pose_num) - set(img_num))
+    if only_img or only_pose:
+        raise InputError(
+            f"{len(numbers)} pose files do not match {len(images)} images: images without a"
+            f" pose: {[img_num[n].name for n in only_img]}; pose numbers without an image:"
+            f" {only_pose}. Give one pose file per image, numbered alike"
+        )
+    common = sorted(img_num)
+    idx = [pose_num[n] for n in common]
+    return [img_num[n] for n in common], T_base_flange[idx], [f"pose {n}" for n in common]
+
+
+def _read_intrinsics(path: str):
+    from ..io import read_cameramodel, read_opencv_yaml
+
+    p = Path(path)
+    if p.suffix.lower() in (".yml", ".yaml", ".xml"):
+        cams = read_opencv_yaml(p)
+        if len(cams) != 1:
+            raise InputError(f"--intrinsics {p} holds {len(cams)} cameras; give one camera's file")
+        return cams[0]
+    return read_cameramodel(p)
+
+
+def handeye_images(
+    target: Target,
+    images: str,
+    poses: str,
+    *,
+    pose_format: str,
+    mode: str,
+    intrinsics: str | None = None,
+    target_height_m: float | None = None,
+    touch_off: tuple | None = None,
+    free_intrinsics: bool = False,
+    pose_sigma: tuple[float, float] | None = None,
+    progress: bool = True,
+) -> tuple[HandEyeResult, dict]:
+    """Detect ``target`` in the images, read the poses, calibrate the hand-eye transform.
+
+    Args:
+        target: the calibration target; images: glob pattern of the images; poses: glob
+            pattern of the pose files (or one file); pose_format: ``binjax.io.POSE_FORMATS``.
+        mode: ``"eye-in-hand"`` or ``"eye-to-hand"``.
+        intrinsics: a ``.cameramodel`` (or OpenCV YAML) of the camera; None: calibrate it
+            (opencv5) from the same images first.
+        target_height_m, touch_off, pose_sigma: as ``calibrate_handeye``.
+        free_intrinsics: refine the intrinsics with the prior from their own calibration
+            (only when they are calibrated here, where their covariance is known).
+
+    Returns:
+        (result, info): info carries the pairing, the failed images and the intrinsics'
+        origin for the report.
+    """
+    from ..calib import calibrate
+    from ..detect import detect_images
+    from ..io import read_robot_poses
+
+    image_files = sorted(Path(p) for p in glob.glob(images))
+    if not image_files:
+        raise InputError(f"no images match {images!r}; check the path and the quoting")
+    pose_files = sorted(Path(p) for p in glob.glob(poses))
+    if not pose_files:
+        raise InputError(f"no pose files match {poses!r}; check the path and the quoting")
+    numbers, T = read_robot_poses(
+        pose_files if len(pose_files) > 1 else pose_files[0], fmt=pose_format
+    )
+    image_files, T, pose_labels = pair_images_poses(image_files, numbers, T)
+    if len(image_files) < MIN_HANDEYE_VIEWS:
+        raise InputError(
+            f"only {len(image_files)} views (image + robot pose); hand-eye calibration needs"
+            f" at least {MIN_HANDEYE_VIEWS}, from rotations about different axes"
+        )
+    if free_intrinsics and intrinsics is not None:
+        raise InputError(
+            "--free-intrinsics needs the intrinsics' covariance, known only when binjax"
+            " calibrates them from these images: drop --intrinsics or --free-intrinsics"
+        )
+    if target.kind == "circle_cube":
+        raise InputError("hand-eye calibration from circle_cube images is not supported yet")
+    detections = detect_images(image_files, target, progress=progress)
+    failed = [
+        {"name": str(p), "reason": d.reason}
+        for p, d in zip(image_files, detections, strict=True)
+        if not d.ok
+    ]
+    sizes = {d.imagersize for d in detections if d.imagersize != (0, 0)}
+    if len(sizes) > 1:
+        raise InputError(f"the images differ in size: {sorted(sizes)}; one camera, one size")
+    n_points = len(target.points)
+    q = np.zeros((len(image_files), n_points, 2))
+    seen = np.zeros((len(image_files), n_points))
+    for v, d in enumerate(detections):
+        if d.ok:
+            q[v, d.ids] = d.q
+            seen[v, d.ids] = 1.0
+    ok = seen.sum(axis=1) > 0
+    if ok.sum() < MIN_HANDEYE_VIEWS:
+        reasons = "; ".join(f"{f['name']}: {f['reason']}" for f in failed[:6])
+        raise InputError(
+            f"the target was found in only {int(ok.sum())} images (need {MIN_HANDEYE_VIEWS}):"
+            f" {reasons}"
+        )
+    imagersize = sizes.pop()
+    names = [p.name for p in image_files]
+    cov = None
+    if intrinsics is not None:
+        cam = _read_intrinsics(intrinsics)
+        if tuple(cam.imagersize) != tuple(imagersize):
+            raise InputError(
+                f"--intrinsics {intrinsics} is for {cam.imagersize[0]}x{cam.imagersize[1]}"
+                f" images but the images are {imagersize[0]}x{imagersize[1]}"
+            )
+        origin = {"file": str(intrinsics)}
+    else:
+        if target.kind == "apriltag":
+            raise InputError(
+                f"{target.name} gives only 4 points per image, too few to calibrate the"
+                " camera from the same images: pass --intrinsics camera-0.cameramodel"
+            )
+        cal = calibrate(
+            q[None], seen[None], target.points, lensmodel="opencv5",
+            imagersizes=[imagersize], view_names=names,
+        )  # fmt: skip
+        cam = cal.cameras[0]
+        n = len(np.asarray(cam.intrinsics))
+        cov = cal.covariance[:n, :n] if free_intrinsics else None
+        origin = {
+            "calibrated_from_the_same_images": True,
+            "lensmodel": "opencv5",
+            "rms_px": cal.rms_px(),
+            "intrinsics_sigma": cal.intrinsics_sigma()[0].tolist(),
+        }
+    res = calibrate_handeye(
+        q,
+        seen,
+        target.points,
+        T,
+        mode=mode,
+        intrinsics=np.asarray(cam.intrinsics),
+        lensmodel=cam.lensmodel,
+        imagersize=imagersize,
+        intrinsics_covariance=cov,
+        target_height_m=target_height_m,
+        touch_off=touch_off,
+        pose_sigma=pose_sigma,
+        view_names=names,
+    )
+    info = {
+        "target": target.name,
+        "images": images,
+        "poses": poses,
+        "pose_format": pose_format,
+        "pairs": [
+            {"image": p.name, "pose": label}
+            for p, label in zip(image_files, pose_labels, strict=True)
+        ],
+        "failed_images": failed,
+        "intrinsics_source": origin,
+    }
+    return res, info
+
+
+def handeye_files(res: HandEyeResult, info: dict) -> dict:
+    """The OUTDIR contents of ``binjax handeye``, as name -> writer(path)."""
+    from ..camera import LensModelError
+    from ..io import write_cameramodel, write_opencv_yaml
+
+    report = {**res.report(), **info}
+    ref = _FRAMES[res.mode][2]
+    note = (
+        f"binjax handeye ({res.mode}): rt_cam_ref = rt_cam_{ref} (the reference frame is the"
+        f" robot {ref}); chain RMS {res.chain_rms_px():.4f} px (OpenCV convention)"
+    )
+    files = {}
+    try:
+        from ..camera import mrcal_lensmodel
+
+        mrcal_lensmodel(res.camera.lensmodel)
+        files["camera-0.cameramodel"] = lambda p: write_cameramodel(p, res.camera, note=note)
+    except LensModelError:
+        report["note"] = f"mrcal cannot carry {res.camera.lensmodel}: see opencv.yml"
+        files["opencv.yml"] = lambda p: write_opencv_yaml(p, [res.camera])
+    files["report.json"] = lambda p: p.write_text(json.dumps(report, indent=2) + "\n")
+    return files
+
+
+def handeye_summary(res: HandEyeResult, info: dict) -> str:
+    """A one-screen text summary of a hand-eye calibration."""
+    rep = res.report()
+    nH, nG = res.names
+    H = res.T_hand_eye
+    sig = rep["sigma"][nH]
+    closed = ", ".join(
+        f"{k} {v:.3f}" if v is not None else f"{k} failed" for k, v in res.closed_form.items()
+    )
+    angle = np.degrees(np.arccos(np.clip((np.trace(H[:3, :3]) - 1) / 2, -1, 1)))
+    loo = rep["loo_rms_px"]
+    lines = [
+        f"binjax handeye: {res.mode}, {rep['n_views_used']} views, {rep['n_points_used']} points,"
+        f" target {info['target']}",
+        f"  closed forms, chain RMS px: {closed}",
+        f"  seed {res.seed_method}; refined chain RMS {rep['chain_rms_px']:.4f} px,"
+        f" leave-one-view-out {loo:.4f} px"
+        if loo is not None
+        else "",
+        f"  {nH}: t = {np.round(1e3 * H[:3, 3], 3).tolist()} mm"
+        f" (+- {np.round(sig['translation_mm'], 3).tolist()}), rotation {angle:.4f} deg"
+        f" (+- {np.round(sig['rotation_deg'], 4).tolist()})",
+        f"  {nG}: t = {np.round(1e3 * res.T_anchor_target[:3, 3], 3).tolist()} mm",
+    ]
+    for u in res.unobservable:
+        lines.append(
+            f"  unobservable from images and poses: {u['description']}; resolved by"
+            f" {', '.join(u.get('resolved_by', [])) or 'nothing'}"
+        )
+    if info["failed_images"]:
+        lines.append(f"  {len(info['failed_images'])} image(s) not used:")
+        lines += [f"    {f['name']}: {f['reason']}" for f in info["failed_images"][:8]]
+    return "\n".join(line for line in lines if line)
