@@ -227,3 +227,12 @@ def test_mono_and_three_camera_rigs(n_cams):
     np.testing.assert_allclose(_shared(cal.params), _shared(truth), rtol=1e-6, atol=1e-8)
     rep = cal.report()
     assert ("baseline_m" in rep) == (n_cams >= 2)
+
+
+def test_reported_weights_are_those_of_the_last_fit():
+    """With one outlier round the fit uses every detected point, and so does the report."""
+    truth, q, seen = _synthetic(5)
+    q[0, 0, 0] += 30.0
+    cal = calibrate(q, seen, P, lensmodel="opencv5", imagersizes=SIZES, max_outlier_rounds=1)
+    np.testing.assert_array_equal(cal.weight, cal.seen)
+    assert cal.n_outliers == 0

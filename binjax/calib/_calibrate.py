@@ -207,12 +207,13 @@ def calibrate(
     free = all_free(params) if fixed is None else fixed
     weight = seen
     obs_seen = Observations(jnp.asarray(q), jnp.asarray(seen), jnp.asarray(p_target))
-    for _ in range(max_outlier_rounds):
+    for round_ in range(max_outlier_rounds):
         obs = Observations(jnp.asarray(q), jnp.asarray(weight), jnp.asarray(p_target))
         params, info = _solve(params, obs, lensmodel=lensmodel, free=free)
         errors = np.asarray(_errors(params, obs_seen, lensmodel=lensmodel))
         new_weight = _outlier_weights(errors, weight, seen, outlier_sigma)
-        if np.array_equal(new_weight, weight):
+        # keep `weight` the mask the last fit used, also when the rounds run out
+        if np.array_equal(new_weight, weight) or round_ == max_outlier_rounds - 1:
             break
         weight = new_weight
     cov, sigma = _covariance(params, obs, lensmodel=lensmodel, free=free)

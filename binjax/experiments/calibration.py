@@ -67,6 +67,8 @@ def opencv_stereo(q: np.ndarray, seen: np.ndarray, p_target, imagersize, lensmod
     full = np.flatnonzero(seen.all(axis=(0, 2)))
     obj = [np.asarray(p_target, np.float32)] * len(full)
     img = [[q[k, v].astype(np.float32) for v in full] for k in range(2)]
+    if lensmodel not in _CV_FLAGS:
+        raise InputError(f"the OpenCV comparison covers {', '.join(_CV_FLAGS)}; got {lensmodel!r}")
     flags = _CV_FLAGS[lensmodel]
     mono = [cv2.calibrateCamera(obj, img[k], imagersize, None, None, flags=flags) for k in range(2)]
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
