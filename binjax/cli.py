@@ -85,7 +85,7 @@ def _reproduce(args) -> int:
     from .experiments import REGISTRY, write_report
     from .experiments._report import check_report_dir
 
-    names = args.only or list(REGISTRY)
+    names = list(dict.fromkeys([*args.experiments, *(args.only or [])])) or list(REGISTRY)
     unknown = [n for n in names if n not in REGISTRY]
     if unknown:
         raise _usage(f"unknown experiment(s) {unknown}; registered: {', '.join(REGISTRY)}")
@@ -93,6 +93,11 @@ def _reproduce(args) -> int:
     check_report_dir(out)
     if args.data is not None and not Path(args.data).is_dir():
         raise _usage(f"--data {args.data} is not a directory")
+    if args.data is not None and len(names) != 1:
+        raise _usage(
+            f"--data is one experiment's input; name the experiment it is for (one of"
+            f" {', '.join(REGISTRY)}), e.g. binjax reproduce {names[0]} --data {args.data}"
+        )
     import jax
 
     results = []
@@ -145,8 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--mode", required=True, choices=("eye-in-hand", "eye-to-hand"))
     h.add_argument(
         "--intrinsics",
-        help="the camera's .cameramodel (or OpenCV YAML); default: calibrate it (opencv5)"
-        " from the same images first",
+        help="the camera's .cameramodel (or OpenCV YAML, or ViSP camera XML); default:"
+        " calibrate it (opencv5) from the same images first",
     )
     h.add_argument(
         "--target-height",
@@ -190,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
     ls.set_defaults(func=_target_list)
 
     rep = sub.add_parser("reproduce", help="run every registered experiment, write a report")
+    rep.add_argument(
+        "experiments", nargs="*", metavar="EXPERIMENT", help="experiments to run (default: all)"
+    )
     rep.add_argument("--only", action="append", help="run only this experiment (repeatable)")
     rep.add_argument("--data", help="a folder of real data for experiments that take one")
     rep.add_argument("--out", default="reports", help="report directory (default reports/)")

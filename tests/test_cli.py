@@ -169,16 +169,23 @@ def test_target_render_and_list(tmp_path, capsys):
 
 def test_reproduce_quick_writes_report(tmp_path, capsys):
     out = tmp_path / "reports"
-    rc, _, _ = _run(["reproduce", "--quick", "--out", str(out)], capsys)
+    rc, _, _ = _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)
     assert rc == 0
     results = json.loads((out / "results.json").read_text())
-    assert "calibration" in results
+    assert results["experiment"] == "calibration"
+    assert {"config", "metrics"} <= set(results)
+    for m in results["metrics"].values():
+        assert set(m) == {"value", "paper", "unit"}
     assert (out / "report.md").read_text().count("![") >= 2
     assert any((out / "figures").glob("*.png"))
     # binjax's own report folder is replaced on a rerun; a foreign non-empty one is refused
-    assert _run(["reproduce", "--quick", "--out", str(out)], capsys)[0] == 0
+    assert _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)[0] == 0
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
-    rc, _, err = _run(["reproduce", "--quick", "--out", str(foreign)], capsys)
+    rc, _, err = _run(["reproduce", "calibration", "--quick", "--out", str(foreign)], capsys)
     assert rc == 2 and "not written by binjax" in err
+    rc, _, err = _run(["reproduce", "--data", str(tmp_path), "--out", str(tmp_path / "r")], capsys)
+    assert rc == 2 and "name the experiment" in err and not (tmp_path / "r").exists()
+    rc, _, err = _run(["reproduce", "nonesuch", "--out", str(tmp_path / "r")], capsys)
+    assert rc == 2 and "unknown experiment" in err and not (tmp_path / "r").exists()

@@ -468,6 +468,9 @@ class HandEyeResult:
         pose_sigma: the robot pose accuracy used ((deg x3, mm x3)), or None.
         pose_corrections: (n_views, 6) the most probable correction of each robot pose
             (deg, mm; base frame) under ``pose_sigma``, or None.
+        q: (n_views, n_points, 2) the observed pixels of the views used (0 where not seen).
+        T_base_flange: (n_views, 4, 4) the robot poses of the views used (m).
+        p_target: (n_points, 3) the target points (m, target frame).
     """
 
     mode: str
@@ -495,6 +498,9 @@ class HandEyeResult:
     free_intrinsics: np.ndarray
     pose_sigma: tuple | None = None
     pose_corrections: np.ndarray | None = None
+    q: np.ndarray | None = None
+    T_base_flange: np.ndarray | None = None
+    p_target: np.ndarray | None = None
 
     @property
     def names(self) -> tuple[str, str]:
@@ -1022,4 +1028,7 @@ def calibrate_handeye(
         free_intrinsics=free,
         pose_sigma=pose_sigma,
         pose_corrections=corrections,
+        q=q,
+        T_base_flange=T_base_flange,
+        p_target=p_target,
     )

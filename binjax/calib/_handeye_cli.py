@@ -74,9 +74,11 @@ def pair_images_poses(
 
 
 def _read_intrinsics(path: str):
-    from ..io import read_cameramodel, read_opencv_yaml
+    from ..io import read_cameramodel, read_opencv_yaml, read_visp_camera
 
     p = Path(path)
+    if p.suffix.lower() == ".xml" and p.is_file() and "<opencv_storage>" not in p.read_text():
+        return read_visp_camera(p)
     if p.suffix.lower() in (".yml", ".yaml", ".xml"):
         cams = read_opencv_yaml(p)
         if len(cams) != 1:

@@ -4,9 +4,10 @@
 """
 
 from . import calibration as calibration
+from . import handeye as handeye
 from ._report import ExperimentResult as ExperimentResult
 from ._report import write_report as write_report
 
-REGISTRY = {"calibration": calibration}
+REGISTRY = {"calibration": calibration, "handeye": handeye}
 
-__all__ = ["REGISTRY", "ExperimentResult", "calibration", "write_report"]
+__all__ = ["REGISTRY", "ExperimentResult", "calibration", "handeye", "write_report"]

@@ -12,7 +12,9 @@ class ExperimentResult:
     """What ``run`` returns: markdown text, figures, JSON-ready results and extra files.
 
     ``figures`` maps a file stem to a matplotlib Figure; ``files`` maps a file name to a
-    function that writes it to a given path (e.g. a rerun ``.rrd`` recording).
+    function that writes it to a given path (e.g. a rerun ``.rrd`` recording); ``metrics``
+    maps a headline figure's name to ``{"value": v, "paper": p or None, "unit": "..."}``
+    (use ``metric``); ``results["config"]`` holds the config as JSON.
     """
 
     name: str
@@ -20,6 +22,23 @@ class ExperimentResult:
     figures: dict
     results: dict
     files: dict = dataclasses.field(default_factory=dict)
+    metrics: dict = dataclasses.field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The experiment's ``results.json`` entry: experiment, config, metrics, details."""
+        rest = {k: v for k, v in self.results.items() if k != "config"}
+        return {
+            "experiment": self.name,
+            "config": self.results.get("config", {}),
+            "metrics": self.metrics,
+            **rest,
+        }
+
+
+def metric(value, unit: str, paper=None) -> dict:
+    """One ``metrics`` entry: ours, the paper's (or None) and the unit."""
+    value = None if value is None else float(value) if not isinstance(value, bool) else value
+    return {"value": value, "paper": paper, "unit": unit}
 
 
 def _table_md(rows: list[dict]) -> str:
@@ -45,7 +64,11 @@ def check_report_dir(out: Path) -> None:
 
 
 def write_report(out: Path, results: list[ExperimentResult]) -> Path:
-    """Write ``report.md``, ``results.json`` and ``figures/*.png`` under ``out``."""
+    """Write ``report.md``, ``results.json`` and ``figures/*.png`` under ``out``.
+
+    ``results.json``: for one experiment ``{"experiment", "config", "metrics", ...}``; for
+    several, ``{"experiments": {name: that}}``.
+    """
     check_report_dir(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / MARKER).write_text("written by binjax reproduce; files here are replaced on rerun\n")
@@ -60,7 +83,11 @@ def write_report(out: Path, results: list[ExperimentResult]) -> Path:
             write(out / f"{res.name}-{name}")
             parts.append(f"Recording: `{res.name}-{name}` (open it with `rerun`).\n")
     (out / "report.md").write_text("\n".join(parts))
-    (out / "results.json").write_text(
-        json.dumps({r.name: r.results for r in results}, indent=2) + "\n"
+    # one experiment: its entry; several: {"experiments": {name: entry}}
+    body = (
+        results[0].summary()
+        if len(results) == 1
+        else {"experiments": {r.name: r.summary() for r in results}}
     )
+    (out / "results.json").write_text(json.dumps(body, indent=2) + "\n")
     return out / "report.md"

@@ -30,7 +30,7 @@ from ..calib import (
 )
 from ..camera import mrcal_lensmodel, project, unproject
 from ..errors import InputError
-from ._report import ExperimentResult, table_md
+from ._report import ExperimentResult, metric, table_md
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -570,6 +570,18 @@ def run(cfg: Config, *, key) -> ExperimentResult:
         figures[f"uncertainty_cam{k}"] = uncertainty_figure(cal, k, nx=nx, ny=ny)
     figures["board_poses"] = board_poses_figure(cal)
     files = {"board_poses.rrd": lambda path: log_board_poses_rerun(cal, path)}
+    metrics = {
+        "rms_px": metric(cal.rms_px(), "px (OpenCV convention)"),
+        "opencv_rms_px": metric(cv["rms_px"], "px (OpenCV convention)"),
+        "mrcal_rms_px": metric(mr["rms_px"], "px (OpenCV convention)"),
+        "n_outliers": metric(cal.n_outliers, "points"),
+    }
+    if "baseline_m" in results["binjax"]:
+        metrics["baseline_mm"] = metric(1e3 * results["binjax"]["baseline_m"], "mm")
+    if "monte_carlo" in results:
+        mc = results["monte_carlo"]
+        metrics["mc_fraction_within_3_sigma_min"] = metric(mc["fraction_within_3_sigma_min"], "1")
     return ExperimentResult(
-        name=NAME, markdown="\n".join(md), figures=figures, results=results, files=files
-    )
+        name=NAME, markdown="\n".join(md), figures=figures, results=results, files=files,
+        metrics=metrics,
+    )  # fmt: skip

@@ -1,4 +1,5 @@
-"""Camera files: mrcal ``.cameramodel``, OpenCV FileStorage YAML and ROS ``camera_info`` YAML.
+"""Camera files: mrcal ``.cameramodel``, OpenCV FileStorage YAML, ROS ``camera_info`` YAML and
+ViSP camera XML (read only).
 
 Every reader returns ``binjax.camera.CameraModel`` (intrinsics ``[fx, fy, cx, cy,
 *distortion]`` in OpenCV order, ``imagersize`` (width, height) px, ``rt_cam_ref`` rad / m
@@ -19,6 +20,7 @@ from ._poses import read_robot_poses as read_robot_poses
 from ._poses import write_robot_poses as write_robot_poses
 from ._ros import read_ros_camera_info as read_ros_camera_info
 from ._ros import write_ros_camera_info as write_ros_camera_info
+from ._visp import read_visp_camera as read_visp_camera
 
 __all__ = [
     "read_cameramodel",
@@ -27,6 +29,7 @@ __all__ = [
     "write_opencv_yaml",
     "read_ros_camera_info",
     "write_ros_camera_info",
+    "read_visp_camera",
     "POSE_FORMATS",
     "read_pose_csv",
     "read_robot_poses",

@@ -1,0 +1,120 @@
+"""Camera rigs of the papers' set-ups, with true (known) cameras.
+
+A rig is a tuple of :class:`~binjax.camera.CameraModel` whose ``rt_cam_ref`` is relative to
+camera 0 (camera 0 holds zeros), plus where it is mounted: on the flange (eye-in-hand, 000 /
+001) or fixed in the robot base frame (eye-to-hand, 002 / 003). ``T_mount_cam0`` is the 4x4
+pose of camera 0 in the mount frame (metres), i.e. ``T_flange_cam0`` or ``T_base_cam0``.
+
+Frames (``docs/conventions.md``): camera z forward, x right, y down. Base frame: z up. The
+bin's floor centre is at the base-frame origin ``BIN_ORIGIN_BASE`` (metres) for every rig.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from ..camera import CameraModel
+from ..lie import T_from_rt
+
+# Bin floor centre in the robot base frame (m): ahead of the robot, on the table.
+BIN_ORIGIN_BASE = np.array([0.40, 0.0, 0.0])
+
+
+@dataclasses.dataclass(frozen=True)
+class Rig:
+    """A stereo (or mono) rig and its mount.
+
+    Fields:
+        name: registry name.
+        cameras: the true cameras; ``cameras[k].rt_cam_ref`` is ``rt_camk_cam0`` (rad, m).
+        mount: ``"flange"`` (eye-in-hand) or ``"base"`` (fixed, eye-to-hand).
+        T_mount_cam0: 4x4 float64, camera 0 in the mount frame (m).
+        color: True for RGB cameras (003), False for monochrome.
+    """
+
+    name: str
+    cameras: tuple[CameraModel, ...]
+    mount: str
+    T_mount_cam0: np.ndarray
+    color: bool = False
+
+    @property
+    def baseline_m(self) -> float:
+        """Distance between camera 0 and camera 1 centres (m)."""
+        rt = np.asarray(self.cameras[1].rt_cam_ref)
+        R = np.asarray(T_from_rt(rt))[:3, :3]
+        return float(np.linalg.norm(R.T @ rt[3:]))
+
+
+def _camera(f, cx, cy, dist, rt=None, size=(640, 480), lensmodel="opencv5"):
+    return CameraModel(lensmodel, [f[0], f[1], cx, cy, *dist], size, rt)
+
+
+def _look_down_T(p_cam0: np.ndarray) -> np.ndarray:
+    """Camera 0 at ``p_cam0`` (base frame) looking straight down: image x along base -y."""
+    R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # columns: cam axes
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p_cam0
+    return T
+
+
+def _stereo70() -> Rig:
+    # 000 / 001: two 640x480 cameras 70 mm apart on the flange, optical axes along the tool z.
+    cams = (
+        _camera((520.0, 521.0), 321.0, 239.0, (-0.12, 0.05, 4e-4, -3e-4, 0.0)),
+        _camera(
+            (522.0, 522.5),
+            318.5,
+            241.5,
+            (-0.11, 0.045, -2e-4, 5e-4, 0.0),
+            rt=[0.004, -0.006, 0.002, -0.070, 0.0004, 0.0003],
+        ),
+    )
+    # Flange z points down when the tool looks into the bin; camera 0 sits 60 mm off the
+    # flange axis, 50 mm below the flange, looking along flange z.
+    T = np.eye(4)
+    T[:3, 3] = [0.035, -0.06, 0.05]
+    T[:3, :3] = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    return Rig("stereo70", cams, "flange", T)
+
+
+def _fixed800() -> Rig:
+    # 002: a fixed pair about 800 mm above the bin, 120 mm baseline, 8 mm lenses.
+    cams = (
+        _camera((1100.0, 1100.0), 320.0, 240.0, (-0.08, 0.02, 0.0, 0.0, 0.0)),
+        _camera(
+            (1102.0, 1101.0),
+            322.0,
+            238.0,
+            (-0.085, 0.025, 0.0, 0.0, 0.0),
+            rt=[0.0, -0.02, 0.0, -0.12, 0.0, 0.0],
+        ),
+    )
+    return Rig("fixed800", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, -0.06, 0.80]))
+
+
+def _conveyor() -> Rig:
+    # 003: a fixed colour pair 600 mm above a belt, 100 mm baseline.
+    cams = (
+        _camera((800.0, 800.0), 320.0, 240.0, (-0.05, 0.01, 0.0, 0.0, 0.0)),
+        _camera(
+            (800.0, 800.0),
+            320.0,
+            240.0,
+            (-0.05, 0.01, 0.0, 0.0, 0.0),
+            rt=[0.0, 0.0, 0.0, -0.10, 0.0, 0.0],
+        ),
+    )
+    return Rig("conveyor", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, -0.05, 0.60]), True)
+
+
+RIGS = {"stereo70": _stereo70, "fixed800": _fixed800, "conveyor": _conveyor}
+
+
+def rig(name: str) -> Rig:
+    """The named rig (``stereo70``, ``fixed800``, ``conveyor``); ValueError names the choices."""
+    try:
+        return RIGS[name]()
+    except KeyError:
+        raise ValueError(f"unknown rig {name!r}; choose one of {sorted(RIGS)}") from None
