@@ -18,6 +18,8 @@ SUBPACKAGES = [
     "binjax.detect",
     "binjax.calib",
     "binjax.experiments",
+    "binjax.runtime",
+    "binjax.export",
 ]
 
 

@@ -1,0 +1,70 @@
+"""binjax's picker runtime: bundle -> pick pose -> robot link. numpy + OpenCV only, no JAX.
+
+See ``docs/bundle.md`` (the export bundle) and ``docs/protocol.md`` (the robot link).
+"""
+
+from ._bundle import SCHEMA_VERSION as SCHEMA_VERSION
+from ._bundle import Bundle as Bundle
+from ._bundle import BundleError as BundleError
+from ._bundle import load_weights_npz as load_weights_npz
+from ._bundle import read_bundle as read_bundle
+from ._bundle import sha256_hex as sha256_hex
+from ._bundle import validate_manifest as validate_manifest
+from ._camera_np import CameraNP as CameraNP
+from ._camera_np import parse_cameramodel as parse_cameramodel
+from ._camera_np import parse_opencv_yaml as parse_opencv_yaml
+from ._camera_np import project_np as project_np
+from ._camera_np import unproject_to_depth_np as unproject_to_depth_np
+from ._link import PROTOCOL_VERSION as PROTOCOL_VERSION
+from ._link import PickServer as PickServer
+from ._link import PickService as PickService
+from ._picker import Picker as Picker
+from ._picker import check_envelope as check_envelope
+from ._pipelines import PIPELINES as PIPELINES
+from ._pipelines import get_pipeline as get_pipeline
+from ._pipelines import register_pipeline as register_pipeline
+from ._pipelines import triangulate_midpoint as triangulate_midpoint
+from ._poses import POSE_FORMATS as POSE_FORMATS
+from ._poses import check_pose_format as check_pose_format
+from ._poses import legacy_line as legacy_line
+from ._poses import pose_from_wire as pose_from_wire
+from ._poses import pose_to_wire as pose_to_wire
+from ._robot_sim import RobotSim as RobotSim
+from ._robot_sim import check_pick as check_pick
+from ._robot_sim import load_truth as load_truth
+from ._source import DirectorySource as DirectorySource
+from ._source import read_gray as read_gray
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "Bundle",
+    "BundleError",
+    "load_weights_npz",
+    "read_bundle",
+    "sha256_hex",
+    "validate_manifest",
+    "CameraNP",
+    "parse_cameramodel",
+    "parse_opencv_yaml",
+    "project_np",
+    "unproject_to_depth_np",
+    "PROTOCOL_VERSION",
+    "PickServer",
+    "PickService",
+    "Picker",
+    "check_envelope",
+    "PIPELINES",
+    "get_pipeline",
+    "register_pipeline",
+    "triangulate_midpoint",
+    "POSE_FORMATS",
+    "check_pose_format",
+    "legacy_line",
+    "pose_from_wire",
+    "pose_to_wire",
+    "RobotSim",
+    "check_pick",
+    "load_truth",
+    "DirectorySource",
+    "read_gray",
+]

@@ -1,0 +1,237 @@
+"""``binjax export | pick | serve | robot-sim`` (argparse; the lead wires them into binjax/cli.py).
+
+``pick``, ``serve`` and ``robot-sim`` import no JAX; ``export`` does.
+"""
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def _hostport(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise InputError(f"expected HOST:PORT, got {text!r} (e.g. 127.0.0.1:30002)")
+    return host.strip("[]"), int(port)
+
+
+def _export(args) -> int:
+    from ..export import export_from_run
+
+    overrides = {}
+    if args.pipeline:
+        overrides["pipeline"] = {"kind": args.pipeline, "config": json.loads(args.config or "{}")}
+    if args.view_pose:
+        overrides["transforms"] = {"T_base_flange": json.loads(Path(args.view_pose).read_text())}
+    if args.box:
+        overrides["safety"] = {
+            "box_min_m": args.box[:3],
+            "box_max_m": args.box[3:],
+            "approach_height_m": args.approach_height,
+            "max_age_s": args.max_age,
+        }
+    out = export_from_run(args.from_dirs, args.out, overrides=overrides, force=args.force)
+    print(f"wrote {out}")
+    return 0
+
+
+def _picker(args):
+    from ._bundle import read_bundle
+    from ._picker import Picker
+
+    max_age = None if args.max_age is None else float(args.max_age)
+    return Picker(read_bundle(args.bundle), max_age_s=max_age)
+
+
+def _pick(args) -> int:
+    from ._poses import check_pose_format, pose_to_wire
+    from ._source import read_gray
+
+    fmt = check_pose_format(args.pose_format)
+    picker = _picker(args)
+    left, right = read_gray(args.left), read_gray(args.right)
+    t = Path(args.left).stat().st_mtime if args.capture_time is None else args.capture_time
+    pick = picker.pick(left, right, capture_time=t)
+    out = {k: pick[k] for k in ("ok", "reason", "capture_time", "age_s", "objects_remaining")}
+    if pick["T_base_tool"] is not None:
+        out["pose"] = pose_to_wire(pick["T_base_tool"], fmt)
+        out["pose_format"] = fmt
+    print(json.dumps(out))
+    if args.send:
+        if not pick["ok"]:
+            print(f"binjax: not sent: {pick['reason']}", file=sys.stderr)
+            return 1
+        import socket
+
+        host, port = _hostport(args.send)
+        try:
+            with socket.create_connection((host, port), timeout=5) as s:
+                s.sendall((json.dumps({"v": 1, "seq": 1, "type": "PICK", **out}) + "\n").encode())
+        except OSError as err:
+            raise InputError(f"--send {args.send}: {err}") from err
+    return 0 if pick["ok"] else 1
+
+
+def _serve(args) -> int:
+    from ._link import PickServer, PickService
+    from ._source import DirectorySource
+
+    picker = _picker(args)
+    if picker.bundle.golden is not None:
+        st = picker.self_test()
+        if not st["ok"]:
+            raise InputError(f"the bundle's golden pair fails its self-test: {st['message']}")
+    source = DirectorySource(picker, args.images, replay=args.replay)
+    service = PickService(source, max_age_s=picker.max_age_s, journal=args.state)
+    srv = PickServer(
+        service, host=args.host, port=args.port, token=args.token, idle_timeout_s=args.idle_timeout
+    ).start()
+    host, port = srv.address
+    print(f"binjax serve: listening on {host}:{port} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    srv.serve_forever()
+    return 0
+
+
+def _robot_sim(args) -> int:
+    from ._robot_sim import RobotSim, load_truth
+
+    host, port = _hostport(args.connect)
+    truth = load_truth(args.bin_from)
+    sim = RobotSim(
+        host,
+        port,
+        truth=truth,
+        robot=args.robot,
+        pose_format=args.pose_format,
+        token=args.token,
+        misbehave=args.misbehave or (),
+        every=args.every,
+    )
+    t0 = time.monotonic()
+    try:
+        res = sim.run(max_picks=args.n, idle_s=args.idle)
+    except OSError as err:
+        raise InputError(f"robot-sim: cannot reach {args.connect}: {err}") from err
+    summary = {k: v for k, v in res.items() if k not in ("picks", "no_picks")}
+    summary.update(
+        n_picks=len(res["picks"]),
+        n_no_picks=len(res["no_picks"]),
+        wall_s=round(time.monotonic() - t0, 3),
+    )
+    print(json.dumps(summary))
+    if args.log:
+        Path(args.log).write_text(json.dumps(res, indent=1) + "\n")
+    return 0 if not res["anomalies"] and not res["duplicates"] else 1
+
+
+def add_runtime_parsers(subparsers) -> None:
+    """Add ``export``, ``pick``, ``serve`` and ``robot-sim`` to binjax's argparse subparsers.
+
+    Args:
+        subparsers: the object ``ArgumentParser.add_subparsers()`` returned.
+    """
+    from ._poses import POSE_FORMATS
+
+    e = subparsers.add_parser("export", help="write an export bundle from run directories")
+    e.add_argument(
+        "--from",
+        dest="from_dirs",
+        action="append",
+        required=True,
+        help="a directory binjax reproduce / calibrate / handeye wrote (repeatable)",
+    )
+    e.add_argument("--out", required=True, help="bundle directory or FILE.zip")
+    e.add_argument("--pipeline", help="pipeline kind when no --from gives one (e.g. blob_stereo)")
+    e.add_argument("--config", help="the pipeline config as a JSON object")
+    e.add_argument("--view-pose", help="JSON file: the 4x4 T_base_flange at capture (m)")
+    e.add_argument(
+        "--box",
+        type=float,
+        nargs=6,
+        metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+        help="safety box in the base frame (m)",
+    )
+    e.add_argument("--approach-height", type=float, default=0.1, help="m (default 0.1)")
+    e.add_argument("--max-age", type=float, default=1.0, help="s (default 1)")
+    e.add_argument("--force", action="store_true", help="replace an existing --out")
+    e.set_defaults(func=_export)
+
+    def common(p):
+        p.add_argument("--bundle", required=True, help="bundle directory or .zip")
+        p.add_argument(
+            "--max-age",
+            help="refuse images older than this (s; 'inf' to replay);"
+            " default the bundle's safety.max_age_s",
+        )
+
+    p = subparsers.add_parser("pick", help="one pick from a stereo pair, printed as JSON")
+    common(p)
+    p.add_argument("--left", required=True)
+    p.add_argument("--right", required=True)
+    p.add_argument("--pose-format", default="mm_zyz_deg", choices=POSE_FORMATS)
+    p.add_argument("--capture-time", type=float, help="s since the epoch (default: file mtime)")
+    p.add_argument("--send", metavar="HOST:PORT", help="also send it as one PICK line")
+    p.set_defaults(func=_pick)
+
+    s = subparsers.add_parser("serve", help="serve picks to a robot that connects (TCP)")
+    common(s)
+    s.add_argument("--host", default="127.0.0.1", help="interface (default 127.0.0.1)")
+    s.add_argument("--port", type=int, required=True)
+    s.add_argument("--images", required=True, help="directory of NAME-left.png / NAME-right.png")
+    s.add_argument("--token", help="shared secret (required when --host is not loopback)")
+    s.add_argument("--state", help="journal file: survive restarts without losing picks")
+    s.add_argument(
+        "--replay", action="store_true", help="recorded images: capture time = when a pair is read"
+    )
+    s.add_argument("--idle-timeout", type=float, default=30.0, help="s (default 30)")
+    s.set_defaults(func=_serve)
+
+    r = subparsers.add_parser("robot-sim", help="a simulated robot client on the link")
+    r.add_argument("--connect", required=True, metavar="HOST:PORT")
+    r.add_argument("--bin-from", required=True, help="a binjax synth bin directory (truth.json)")
+    r.add_argument("--robot", default="sim")
+    r.add_argument("--pose-format", default="mm_zyz_deg", choices=POSE_FORMATS)
+    r.add_argument("--token")
+    r.add_argument("--n", type=int, help="stop after this many picks")
+    r.add_argument("--idle", type=float, default=2.0, help="stop after this long without picks")
+    r.add_argument(
+        "--misbehave",
+        action="append",
+        choices=(
+            "slow",
+            "disconnect",
+            "garbage",
+            "duplicate_seq",
+            "drop_before_result",
+            "oversized",
+        ),
+    )
+    r.add_argument("--every", type=int, default=3, help="misbehave every N-th request")
+    r.add_argument("--log", help="write every pick and its check as JSON here")
+    r.set_defaults(func=_robot_sim)
+
+
+def _main(argv=None) -> int:
+    """Stand-alone entry (tests, until binjax/cli.py wires the subcommands)."""
+    import argparse
+
+    from ..errors import BinjaxError
+
+    ap = argparse.ArgumentParser(prog="binjax")
+    add_runtime_parsers(ap.add_subparsers(dest="command", required=True))
+    args = ap.parse_args(argv)
+    if getattr(args, "max_age", None) == "inf":
+        args.max_age = math.inf
+    try:
+        return args.func(args)
+    except BinjaxError as e:
+        print(f"binjax: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(_main())

@@ -1,0 +1,195 @@
+"""The pick pipeline of the runtime: stereo pair -> pick pose in the robot base frame."""
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ._bundle import Bundle
+from ._camera_np import unproject_to_depth_np
+from ._pipelines import get_pipeline
+
+# tool frame at the pick: z points down into the bin (base -z), x along the blob's major axis
+_DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def check_envelope(
+    T_base_tool: np.ndarray, box_min_m, box_max_m, *, approach_height_m: float
+) -> str | None:
+    """Why a pick pose may not be sent (None when it may).
+
+    The envelope is the bin's box in the base frame; the approach point, ``approach_height_m``
+    above the pick along base +z, must lie in the box raised by that height; the tool z axis
+    must point down (within 1e-6 rad).
+
+    Args:
+        T_base_tool: (4, 4) float64 pose (m).
+        box_min_m, box_max_m: (3,) float64 box corners, base frame (m).
+        approach_height_m: m.
+
+    Returns:
+        None, or a reason string starting with ``nan`` / ``outside_envelope`` / ``tilted``.
+    """
+    T = np.asarray(T_base_tool, dtype=np.float64)
+    if not np.all(np.isfinite(T)):
+        return "nan: the pose has NaN or infinite entries"
+    p = T[:3, 3]
+    lo, hi = np.asarray(box_min_m), np.asarray(box_max_m)
+    for i, ax in enumerate("xyz"):
+        if not lo[i] <= p[i] <= hi[i]:
+            return (
+                f"outside_envelope: {ax} = {1000 * p[i]:.1f} mm is outside"
+                f" [{1000 * lo[i]:.1f}, {1000 * hi[i]:.1f}] mm (base frame)"
+            )
+    z_app = p[2] + approach_height_m
+    if z_app > hi[2] + approach_height_m + 1e-12:
+        return f"outside_envelope: approach z = {1000 * z_app:.1f} mm is above the envelope"
+    if T[2, 2] > -math.cos(1e-6):
+        return "tilted: the tool z axis does not point down into the bin"
+    return None
+
+
+class Picker:
+    """Runs a bundle's pipeline on stereo pairs and turns the result into a safe pick.
+
+    SYNOPSIS
+        picker = Picker(read_bundle("bundle.zip"))
+        pick = picker.pick(left, right, capture_time=time.time())
+        if pick["ok"]: send(pick["T_base_tool"])   # else pick["reason"] says why
+
+    Args:
+        bundle: a verified Bundle.
+        max_age_s: refuse images older than this (s); default the manifest's
+            ``safety.max_age_s``; ``math.inf`` to replay recorded images.
+        locate: override the pipeline function (tests); default the registry's for the
+            bundle's ``pipeline.kind``.
+    """
+
+    def __init__(self, bundle: Bundle, *, max_age_s: float | None = None, locate=None):
+        self.bundle = bundle
+        self.locate = locate or get_pipeline(bundle.kind)
+        self.max_age_s = float(bundle.safety["max_age_s"] if max_age_s is None else max_age_s)
+        self.T_base_cam0 = bundle.transforms["T_base_cam0"]
+
+    def pick_from_location(self, loc: dict) -> dict:
+        """Pose from a pipeline result (centroid px + depth z) without the age check.
+
+        Args:
+            loc: the pipeline's result dict.
+
+        Returns:
+            dict with ``ok``, ``reason``, ``T_base_tool`` ((4, 4) nested list, m) or None,
+            ``p_base_m`` ((3,) list) or None, ``yaw_rad``.
+        """
+        out = {"ok": False, "reason": None, "T_base_tool": None, "p_base_m": None, "yaw_rad": None}
+        if not loc.get("found"):
+            out["reason"] = f"not_found: {loc.get('reason') or 'no object'}"
+            return out
+        q, z = loc.get("centroid_px"), loc.get("z_m")
+        try:
+            q = np.asarray(q, dtype=np.float64).reshape(2)
+            z = float(z)
+        except (TypeError, ValueError):
+            out["reason"] = "nan: the pipeline returned no centroid or depth"
+            return out
+        if not (np.all(np.isfinite(q)) and math.isfinite(z)) or z <= 0:
+            out["reason"] = f"nan: the pipeline returned centroid {q.tolist()}, z {z}"
+            return out
+        cam0 = self.bundle.cameras[0]
+        a = float(loc.get("angle_rad") or 0.0)
+        d = 10.0 * np.array([math.cos(a), math.sin(a)])
+        P = unproject_to_depth_np(cam0, np.stack([q, q - d, q + d]), z)
+        R, t = self.T_base_cam0[:3, :3], self.T_base_cam0[:3, 3]
+        Pb = P @ R.T + t
+        axis = Pb[2] - Pb[1]
+        yaw = math.atan2(axis[1], axis[0])
+        yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2  # the blob axis has no direction
+        T = np.eye(4)
+        T[:3, :3] = _rz(yaw) @ _DOWN
+        T[:3, 3] = Pb[0]
+        out.update(T_base_tool=T.tolist(), p_base_m=Pb[0].tolist(), yaw_rad=yaw)
+        s = self.bundle.safety
+        why = check_envelope(
+            T,
+            self.bundle.box_min_m,
+            self.bundle.box_max_m,
+            approach_height_m=float(s["approach_height_m"]),
+        )
+        out["ok"], out["reason"] = why is None, why
+        return out
+
+    def pick(
+        self, left: np.ndarray, right: np.ndarray, *, capture_time: float, now: float | None = None
+    ) -> dict:
+        """Run the pipeline on one stereo pair and return a pick (or why there is none).
+
+        Args:
+            left, right: uint8 (H, W) gray images from camera 0 and camera 1.
+            capture_time: when the pair was taken (s since the epoch, UTC).
+            now: the current time (default ``time.time()``), for the age check.
+
+        Returns:
+            dict: ``ok`` (bool), ``reason`` (None or why not: ``not_found: ...``, ``nan: ...``,
+            ``outside_envelope: ...``, ``stale_image: ...``), ``T_base_tool`` ((4, 4) list,
+            tool z down, m, base frame), ``p_base_m``, ``yaw_rad``, ``capture_time``,
+            ``age_s``, ``objects_remaining`` (the pipeline's estimate, or the other segmented
+            regions), ``locate`` (the pipeline's raw result).
+        """
+        for name, img in (("left", left), ("right", right)):
+            if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 2:
+                raise InputError(f"the {name} image must be a uint8 (H, W) gray array")
+        if left.shape != right.shape:
+            raise InputError(f"left {left.shape} and right {right.shape} images differ in size")
+        loc = self.locate(
+            left,
+            right,
+            config=self.bundle.config,
+            weights=self.bundle.weights,
+            cameras=self.bundle.cameras,
+        )
+        out = self.pick_from_location(loc)
+        now = time.time() if now is None else now
+        age = now - float(capture_time)
+        n = loc.get("objects_remaining")
+        if n is None:
+            n = max(int(loc.get("n_blobs") or 0) - 1, 0) if loc.get("found") else 0
+        out.update(capture_time=float(capture_time), age_s=age, objects_remaining=int(n))
+        out["locate"] = {k: v for k, v in loc.items() if k != "features"}
+        if out["ok"] and not age <= self.max_age_s:
+            out["ok"] = False
+            out["reason"] = f"stale_image: age {age:.3f} s > max_age_s {self.max_age_s:g} s"
+        return out
+
+    def self_test(self, *, rtol: float = 1e-6) -> dict:
+        """Run the bundle's golden pair and compare with its expected pose.
+
+        Args:
+            rtol: relative tolerance on the pick point and rotation entries.
+
+        Returns:
+            dict ``{"ok": bool, "max_rel_err": float, "message": str}``.
+        """
+        g = self.bundle.golden
+        if g is None:
+            return {"ok": False, "max_rel_err": None, "message": "the bundle has no golden pair"}
+        loc = self.locate(
+            g["left"],
+            g["right"],
+            config=self.bundle.config,
+            weights=self.bundle.weights,
+            cameras=self.bundle.cameras,
+        )
+        got = self.pick_from_location(loc)
+        want = g["expected"].get("T_base_tool")
+        if got["T_base_tool"] is None or want is None:
+            ok = got["T_base_tool"] is None and want is None
+            return {"ok": ok, "max_rel_err": None, "message": f"no pick: {got['reason']}"}
+        a, b = np.asarray(got["T_base_tool"]), np.asarray(want, dtype=np.float64)
+        err = float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-3)))
+        return {"ok": err <= rtol, "max_rel_err": err, "message": f"max rel err {err:.3g}"}
