@@ -1,0 +1,133 @@
+"""Pre-processing of papers 000 / 001: resize (640 x 480 -> 128 x 96) and the masked Gaussian."""
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, UInt8
+
+from ..errors import InputError
+
+
+def _factors(shape, size) -> tuple[int, int]:
+    h, w = int(shape[0]), int(shape[1])
+    out_w, out_h = int(size[0]), int(size[1])
+    if out_w <= 0 or out_h <= 0 or w % out_w or h % out_h:
+        raise InputError(
+            f"resize_area: the image ({w} x {h}) must be an integer multiple of the output size"
+            f" ({out_w} x {out_h}), e.g. 640 x 480 -> 128 x 96; crop or pad the image first"
+        )
+    return h // out_h, w // out_w
+
+
+def resize_area(img: Array, *, size: tuple[int, int] = (128, 96)) -> Array:
+    """Integer-factor decimation by block means, as ``cv2.resize(img, size, interpolation=
+    cv2.INTER_AREA)`` (an exact 5x decimation is a plain 5 x 5 block mean).
+
+    Pixel (u, v) of the output covers input pixels ``[f u, f u + f) x [f v, f v + f)``; in
+    the pixel-centre convention its centre is input pixel ``((u + 0.5) f - 0.5, ...)``.
+
+    Args:
+        img: (H, W) uint8 or float image; H and W integer multiples of the output size.
+        size: output ``(width, height)`` (OpenCV's order), default the papers' 128 x 96.
+
+    Returns:
+        (height, width): uint8 rounded to nearest (OpenCV's rounding; a block mean of integers
+        is never exactly half-way for odd block areas) for uint8 input, else float64 means.
+        jit / vmap.
+    """
+    if getattr(img, "ndim", 0) != 2:
+        raise InputError(f"resize_area: expected one (H, W) image, got shape {img.shape}")
+    fy, fx = _factors(img.shape, size)
+    out_w, out_h = int(size[0]), int(size[1])
+    if np.dtype(img.dtype) == np.uint8:
+        block = img.astype(jnp.int32).reshape(out_h, fy, out_w, fx).sum(axis=(1, 3))
+        area = fy * fx
+        return ((2 * block + area) // (2 * area)).astype(jnp.uint8)
+    block = img.astype(jnp.float64).reshape(out_h, fy, out_w, fx).sum(axis=(1, 3))
+    return block * (1.0 / (fy * fx))
+
+
+def gaussian_kernel(ksize: int, sigma: float) -> np.ndarray:
+    """1-D Gaussian taps as ``cv2.getGaussianKernel(ksize, sigma, cv2.CV_64F)`` (sigma > 0).
+
+    Returns:
+        (ksize,) float64 numpy array summing to 1.
+    """
+    if ksize < 1 or ksize % 2 == 0 or not sigma > 0:
+        raise InputError(
+            f"Gaussian filter: ksize must be odd and positive and sigma > 0 px,"
+            f" got ksize={ksize}, sigma={sigma}"
+        )
+    x = np.arange(ksize, dtype=np.float64) - (ksize - 1) * 0.5
+    taps = np.exp((-0.5 / (sigma * sigma)) * x * x)
+    return taps * (1.0 / taps.sum())
+
+
+def gaussian_blur(img: Array, *, ksize: int = 5, sigma: float = 1.0) -> Float[Array, "H W"]:
+    """Separable Gaussian blur in float64, as ``cv2.GaussianBlur(img.astype(np.float64),
+    (ksize, ksize), sigma)`` (border ``BORDER_REFLECT_101``; rows filtered, then columns).
+
+    Args:
+        img: (H, W) image, any real dtype; H, W >= ksize // 2 + 1.
+        ksize: odd kernel size (px).
+        sigma: standard deviation (px), > 0.
+
+    Returns:
+        (H, W) float64. jit / vmap.
+    """
+    taps = gaussian_kernel(ksize, sigma)
+    r = ksize // 2
+    h, w = img.shape
+    if r >= h or r >= w:
+        raise InputError(f"Gaussian filter: image {w} x {h} is smaller than the kernel {ksize}")
+    x = img.astype(jnp.float64)
+    xp = jnp.pad(x, ((0, 0), (r, r)), mode="reflect")  # numpy 'reflect' == BORDER_REFLECT_101
+    rows = sum(float(taps[k]) * xp[:, k : k + w] for k in range(ksize))
+    yp = jnp.pad(rows, ((r, r), (0, 0)), mode="reflect")
+    return sum(float(taps[k]) * yp[k : k + h, :] for k in range(ksize))
+
+
+def masked_gaussian(
+    img: Array, mask: Bool[Array, "H W"], *, ksize: int = 5, sigma: float = 1.0
+) -> Float[Array, "H W"]:
+    """Paper 001's masked regional filter: the Gaussian-filtered value where ``mask`` is 1 and
+    the original value elsewhere (MATLAB ``roifilt2``; here ``cv2.GaussianBlur`` + ``np.where``).
+
+    Args:
+        img: (H, W) image (uint8 or float).
+        mask: (H, W) bool, same size as the image.
+        ksize, sigma: Gaussian kernel size (odd, px) and standard deviation (px).
+
+    Returns:
+        (H, W) float64. jit / vmap.
+    """
+    if tuple(mask.shape) != tuple(img.shape):
+        raise InputError(
+            f"masked_gaussian: the mask {tuple(mask.shape)} must be the image's size"
+            f" {tuple(img.shape)}"
+        )
+    return jnp.where(mask, gaussian_blur(img, ksize=ksize, sigma=sigma), img.astype(jnp.float64))
+
+
+def above_mean_mask(img: UInt8[Array, "H W"]) -> Bool[Array, "H W"]:
+    """Mask of the pixels brighter than the image mean (the objects against a darker bin).
+
+    Compared in integers (``g * H * W > sum``), so it is exact and matches numpy.
+
+    Args:
+        img: (H, W) uint8.
+
+    Returns:
+        (H, W) bool. jit / vmap.
+    """
+    n = img.shape[0] * img.shape[1]
+    total = jnp.sum(img.astype(jnp.int64))
+    return img.astype(jnp.int64) * n > total
+
+
+def to_gray_levels(img: Float[Array, "H W"]) -> UInt8[Array, "H W"]:
+    """Round a float image to uint8 gray levels (half to even, as ``np.rint``), clipped to 0..255.
+
+    Returns:
+        (H, W) uint8. jit / vmap.
+    """
+    return jnp.clip(jnp.round(img), 0, 255).astype(jnp.uint8)
