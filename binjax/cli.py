@@ -1,4 +1,4 @@
-"""The ``binjax`` command: calibrate, handeye, target, reproduce.
+"""The binjax command: calibrate, hand-eye, targets, synthetic worlds, papers, export, picks.
 
 Every user error (bad option, bad file, unusable data) prints one ``binjax: error:`` line
 and exits with status 2 before anything is written.
@@ -204,6 +204,16 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="small configs (for smoke tests)")
     rep.add_argument("--seed", type=int, default=0, help="PRNG seed")
     rep.set_defaults(func=_reproduce)
+
+    from .runtime._cli import add_runtime_parsers
+    from .synth._calib_cli import add_synth_calib_parser
+    from .synth._synth_cli import add_synth_bin_parsers
+
+    syn = sub.add_parser("synth", help="render synthetic bins, conveyors and calibration captures")
+    synsub = syn.add_subparsers(dest="synth_command", required=True)
+    add_synth_bin_parsers(synsub)
+    add_synth_calib_parser(synsub)
+    add_runtime_parsers(sub)
     return p
 
 

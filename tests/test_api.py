@@ -18,6 +18,8 @@ SUBPACKAGES = [
     "binjax.detect",
     "binjax.calib",
     "binjax.experiments",
+    "binjax.synth",
+    "binjax.viz",
     "binjax.segment",
     "binjax.depth",
     "binjax.runtime",

@@ -14,7 +14,8 @@ class ExperimentResult:
     ``figures`` maps a file stem to a matplotlib Figure; ``files`` maps a file name to a
     function that writes it to a given path (e.g. a rerun ``.rrd`` recording); ``metrics``
     maps a headline figure's name to ``{"value": v, "paper": p or None, "unit": "..."}``
-    (use ``metric``); ``results["config"]`` holds the config as JSON.
+    (use ``metric``); ``results["config"]`` holds the config as JSON. ``run_files`` (name ->
+    writer(path)) go into ``OUT/<name>/``, the run directory ``binjax export --from`` reads.
     """
 
     name: str
@@ -23,6 +24,7 @@ class ExperimentResult:
     results: dict
     files: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
+    run_files: dict = dataclasses.field(default_factory=dict)
 
     def summary(self) -> dict:
         """The experiment's ``results.json`` entry: experiment, config, metrics, details."""
@@ -82,6 +84,12 @@ def write_report(out: Path, results: list[ExperimentResult]) -> Path:
         for name, write in res.files.items():
             write(out / f"{res.name}-{name}")
             parts.append(f"Recording: `{res.name}-{name}` (open it with `rerun`).\n")
+        if res.run_files:
+            run_dir = out / res.name
+            run_dir.mkdir(exist_ok=True)
+            for name, write in res.run_files.items():
+                write(run_dir / name)
+            parts.append(f"Run directory: `{res.name}/` (`binjax export --from` reads it).\n")
     (out / "report.md").write_text("\n".join(parts))
     # one experiment: its entry; several: {"experiments": {name: entry}}
     body = (

@@ -51,7 +51,10 @@ def _camera(f, cx, cy, dist, rt=None, size=(640, 480), lensmodel="opencv5"):
 
 
 def _look_down_T(p_cam0: np.ndarray) -> np.ndarray:
-    """Camera 0 at ``p_cam0`` (base frame) looking straight down: image x along base -y."""
+    """Camera 0 at ``p_cam0`` (base frame) looking straight down: image x along base -y.
+
+    Camera 1 sits a baseline along camera 0's x, so camera 0 at ``+b/2`` in base y puts the
+    pair's midpoint over the bin centre."""
     R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # columns: cam axes
     T = np.eye(4)
     T[:3, :3] = R
@@ -91,7 +94,7 @@ def _fixed800() -> Rig:
             rt=[0.0, -0.02, 0.0, -0.12, 0.0, 0.0],
         ),
     )
-    return Rig("fixed800", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, -0.06, 0.80]))
+    return Rig("fixed800", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, 0.06, 0.80]))
 
 
 def _conveyor() -> Rig:
@@ -106,7 +109,7 @@ def _conveyor() -> Rig:
             rt=[0.0, 0.0, 0.0, -0.10, 0.0, 0.0],
         ),
     )
-    return Rig("conveyor", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, -0.05, 0.60]), True)
+    return Rig("conveyor", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, 0.05, 0.60]), True)
 
 
 RIGS = {"stereo70": _stereo70, "fixed800": _fixed800, "conveyor": _conveyor}

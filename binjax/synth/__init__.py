@@ -1,0 +1,124 @@
+"""The synthetic bin-picking world: scenes, piles, conveyor sheets and a pure-JAX ray caster.
+
+Frames and units follow ``docs/conventions.md`` (base z up; ``bin`` frame at the bin floor
+centre; each box's ``obj`` frame at its centre; metres, radians). Rendering goes through
+binjax's own camera models (distortion included) and returns ground truth with each image:
+depth (z along the optical axis, m), instance masks (k + 1 for object slot k, 0 bin / belt),
+face codes, camera and mount poses. Host-side generators (``random_pile``,
+``conveyor_run``) are deterministic per PRNG key; the renderer (``render_view``,
+``render_stereo``, ``render_batch``) is jit-compiled and vmaps over scenes.
+
+Calibration captures (``synth_calib_capture``): a target of any ``calib_targets`` kind (or
+the 3-D circle cube) seen by a rig from robot poses (``calibration_trajectory``: ``arm6`` or
+``scara4``, with encoder noise), rendered with 4x4 supersampling through the same camera
+models, with the exact feature pixels as truth.
+"""
+
+from .. import _jax  # noqa: F401
+from ._bin import bin_frames as bin_frames
+from ._capture import CalibCapture as CalibCapture
+from ._capture import capture_truth as capture_truth
+from ._capture import feature_pixels as feature_pixels
+from ._capture import synth_calib_capture as synth_calib_capture
+from ._conveyor import MATERIALS as MATERIALS
+from ._conveyor import ConveyorRun as ConveyorRun
+from ._conveyor import conveyor_run as conveyor_run
+from ._conveyor import frame_scene as frame_scene
+from ._pile import random_pile as random_pile
+from ._render import Frame as Frame
+from ._render import camera_poses as camera_poses
+from ._render import camera_rays as camera_rays
+from ._render import get_light as get_light
+from ._render import render_batch as render_batch
+from ._render import render_stereo as render_stereo
+from ._render import render_view as render_view
+from ._render import scale_camera as scale_camera
+from ._render import scale_rig as scale_rig
+from ._render import view_pose as view_pose
+from ._render import visible_top_face as visible_top_face
+from ._rigs import BIN_ORIGIN_BASE as BIN_ORIGIN_BASE
+from ._rigs import RIGS as RIGS
+from ._rigs import Rig as Rig
+from ._rigs import rig as rig
+from ._robots import ROBOTS as ROBOTS
+from ._robots import EncoderNoise as EncoderNoise
+from ._robots import Trajectory as Trajectory
+from ._robots import add_encoder_noise as add_encoder_noise
+from ._robots import calibration_trajectory as calibration_trajectory
+from ._robots import scara_fk as scara_fk
+from ._robots import scara_ik as scara_ik
+from ._scene import LIGHT_PRESETS as LIGHT_PRESETS
+from ._scene import TEXTURES as TEXTURES
+from ._scene import BinScene as BinScene
+from ._scene import BinSpec as BinSpec
+from ._scene import Light as Light
+from ._scene import Scene as Scene
+from ._scene import belt_003 as belt_003
+from ._scene import bin_000 as bin_000
+from ._scene import box_corners as box_corners
+from ._scene import check_cameras as check_cameras
+from ._scene import make_light as make_light
+from ._scene import make_scene as make_scene
+from ._scene import object_heights as object_heights
+from ._scene import pad_scene as pad_scene
+from ._scene import remove_object as remove_object
+from ._scene import stack_scenes as stack_scenes
+from ._scene import top_face as top_face
+from ._scene import topmost as topmost
+from ._targets3d import TargetSurface as TargetSurface
+from ._targets3d import target_surface as target_surface
+
+__all__ = [
+    "BIN_ORIGIN_BASE",
+    "LIGHT_PRESETS",
+    "MATERIALS",
+    "RIGS",
+    "TEXTURES",
+    "BinScene",
+    "BinSpec",
+    "CalibCapture",
+    "EncoderNoise",
+    "ROBOTS",
+    "TargetSurface",
+    "Trajectory",
+    "add_encoder_noise",
+    "calibration_trajectory",
+    "capture_truth",
+    "feature_pixels",
+    "scara_fk",
+    "scara_ik",
+    "synth_calib_capture",
+    "target_surface",
+    "ConveyorRun",
+    "Frame",
+    "Light",
+    "Rig",
+    "Scene",
+    "belt_003",
+    "bin_000",
+    "bin_frames",
+    "box_corners",
+    "camera_poses",
+    "camera_rays",
+    "check_cameras",
+    "conveyor_run",
+    "frame_scene",
+    "get_light",
+    "make_light",
+    "make_scene",
+    "object_heights",
+    "pad_scene",
+    "random_pile",
+    "remove_object",
+    "render_batch",
+    "render_stereo",
+    "render_view",
+    "rig",
+    "scale_camera",
+    "scale_rig",
+    "stack_scenes",
+    "top_face",
+    "topmost",
+    "view_pose",
+    "visible_top_face",
+]

@@ -1,0 +1,8 @@
+"""rerun logging: scenes (bin, boxes), robot frames, camera frusta with images, depth point
+clouds and picks, to ``.rrd`` recordings (open with ``rerun FILE``)."""
+
+from ._scene import log_frame as log_frame
+from ._scene import log_scene as log_scene
+from ._scene import recording as recording
+
+__all__ = ["log_frame", "log_scene", "recording"]
