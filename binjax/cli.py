@@ -5,6 +5,7 @@ and exits with status 2 before anything is written.
 """
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -104,6 +105,8 @@ def _reproduce(args) -> int:
     for name in names:
         mod = REGISTRY[name]
         cfg = mod.QUICK if args.quick else mod.Config()
+        if args.data is not None and "data" not in {f.name for f in dataclasses.fields(cfg)}:
+            raise _usage(f"experiment {name} takes no --data (it renders its own)")
         if args.data is not None:
             cfg = type(cfg)(**{**cfg.__dict__, "data": Path(args.data)})
         print(f"binjax reproduce: {name} ...", file=sys.stderr)

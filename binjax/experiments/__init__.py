@@ -5,9 +5,24 @@
 
 from . import calibration as calibration
 from . import handeye as handeye
+from . import hema_cobra as hema_cobra
+from . import hema_scara as hema_scara
 from ._report import ExperimentResult as ExperimentResult
 from ._report import write_report as write_report
 
-REGISTRY = {"calibration": calibration, "handeye": handeye}
+REGISTRY = {
+    "calibration": calibration,
+    "handeye": handeye,
+    "hema-cobra": hema_cobra,
+    "hema-scara": hema_scara,
+}
 
-__all__ = ["REGISTRY", "ExperimentResult", "calibration", "handeye", "write_report"]
+__all__ = [
+    "REGISTRY",
+    "ExperimentResult",
+    "calibration",
+    "handeye",
+    "hema_cobra",
+    "hema_scara",
+    "write_report",
+]

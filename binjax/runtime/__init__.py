@@ -31,6 +31,7 @@ from ._poses import pose_from_wire as pose_from_wire
 from ._poses import pose_to_wire as pose_to_wire
 from ._robot_sim import RobotSim as RobotSim
 from ._robot_sim import check_pick as check_pick
+from ._robot_sim import judge_pick as judge_pick
 from ._robot_sim import load_truth as load_truth
 from ._source import DirectorySource as DirectorySource
 from ._source import read_gray as read_gray
@@ -64,6 +65,7 @@ __all__ = [
     "pose_to_wire",
     "RobotSim",
     "check_pick",
+    "judge_pick",
     "load_truth",
     "DirectorySource",
     "read_gray",

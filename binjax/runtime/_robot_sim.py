@@ -1,9 +1,8 @@
 """A simulated robot (the link's client) that checks each pick against a scene's ground truth.
 
-Success rule (Hema et al.'s pick runs): the 18 mm suction cup's footprint (a disk of radius
-9 mm about the pick point, in the plane of the object's top face) lies on the chosen object's
-top face and the pick point's height is within 2 mm of that face. The chosen object is the one
-whose top face lies under the pick point's (x, y) and is the highest there.
+Success rule (Hema et al.'s pick runs, ``judge_pick``, the one implementation the experiments
+use too): the 18 mm suction cup's footprint, dropped vertically, lands on one object's top
+face everywhere, and the pick point's height is within 2 mm of that face.
 
 Ground truth is read from ``truth.json`` of ``binjax synth bin``: per frame a list of objects
 with ``T_base_obj`` (4x4, m; the box's centre) and ``size_m`` (3 side lengths along its axes).
@@ -26,19 +25,84 @@ CUP_RADIUS_M = 0.009
 Z_TOL_M = 0.002
 
 
-def _top_face(T: np.ndarray, size: np.ndarray):
-    """(centre (3,), in-plane axes u, v (3,), half sizes (2,), normal (3,)) of a box's top face."""
-    R = T[:3, :3]
-    k = int(np.argmax(np.abs(R[2])))  # the box axis closest to base z
-    sgn = np.sign(R[2, k])
-    n = sgn * R[:, k]
-    i, j = [a for a in range(3) if a != k]
-    c = T[:3, 3] + n * size[k] / 2
-    return c, R[:, i], R[:, j], np.array([size[i], size[j]]) / 2, n
+def _drop_hits(T: np.ndarray, size: np.ndarray, xy: np.ndarray):
+    """Vertical rays down through base-frame points ``xy`` (m, n) against boxes ``T``
+    (k, 4, 4) of full side lengths ``size`` (k, 3): the first box hit (index, -1 none), its
+    height there (m, base z) and the face entered (0..5 = +x, -x, +y, -y, +z, -z)."""
+    half = 0.5 * size
+    n = xy.shape[0]
+    best_h, best_k, best_f = np.full(n, -np.inf), np.full(n, -1), np.full(n, -1)
+    o = np.column_stack([xy, np.full(n, 10.0)])
+    d = np.array([0.0, 0.0, -1.0])
+    for k in range(T.shape[0]):
+        R, t = T[k, :3, :3], T[k, :3, 3]
+        ok_, dk = (o - t) @ R, R.T @ d
+        inv = 1.0 / np.where(np.abs(dk) < 1e-15, 1e-15, dk)
+        t1, t2 = (-half[k] - ok_) * inv, (half[k] - ok_) * inv
+        tmin = np.minimum(t1, t2)
+        tn, tf = tmin.max(-1), np.maximum(t1, t2).min(-1)
+        hit = (tn <= tf) & (tf > 0)
+        ax = tmin.argmax(-1)
+        face = 2 * ax + (dk[ax] >= 0)  # entering against +axis: the +axis face (even code)
+        better = hit & (10.0 - tn > best_h)
+        best_h = np.where(better, 10.0 - tn, best_h)
+        best_k = np.where(better, k, best_k)
+        best_f = np.where(better, face, best_f)
+    return best_k, best_h, best_f
+
+
+def _top_face_code(R: np.ndarray) -> int:
+    """The face (0..5) of a box with rotation ``R`` whose outward normal points most up."""
+    axis = int(np.argmax(np.abs(R[2])))
+    return 2 * axis + (0 if R[2, axis] >= 0 else 1)
+
+
+def judge_pick(
+    T_base_obj: np.ndarray,
+    size_m: np.ndarray,
+    p_base: np.ndarray,
+    *,
+    cup_diameter_m: float = 2 * CUP_RADIUS_M,
+    z_tolerance_m: float = Z_TOL_M,
+) -> tuple[str, int, float]:
+    """The Hema pick-run success rule (the one rule: the experiments and the robot simulator).
+
+    The suction cup's footprint is a horizontal disc of ``cup_diameter_m`` about the pick
+    point's (x, y); its centre and 16 rim points are dropped vertically onto the boxes. The
+    pick succeeds when every one of them meets, first from above, the top face (the face whose
+    normal points most up) of one and the same box, and the pick point's height is within
+    ``z_tolerance_m`` of that face under the centre (bellows tolerance).
+
+    Args:
+        T_base_obj: (k, 4, 4) box poses (box centre, m, base frame z up).
+        size_m: (k, 3) full side lengths along the box axes (m).
+        p_base: (3,) the pick point (m, base frame).
+
+    Returns:
+        (outcome, k, z_error_m): outcome ``"picked"``, ``"off_face"`` or ``"z_error"``; k the
+        box under the cup's centre (-1 none); z_error_m the pick height minus the face height
+        under the centre (NaN when no box is there). float64 numpy.
+    """
+    T = np.asarray(T_base_obj, np.float64).reshape(-1, 4, 4)
+    size = np.asarray(size_m, np.float64).reshape(-1, 3)
+    p = np.asarray(p_base, np.float64)
+    r = 0.5 * cup_diameter_m
+    a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    xy = p[:2] + np.vstack([[0.0, 0.0], r * np.column_stack([np.cos(a), np.sin(a)])])
+    ks, hs, faces = _drop_hits(T, size, xy)
+    k = int(ks[0])
+    if k < 0:
+        return "off_face", -1, math.nan
+    dz = float(p[2] - hs[0])
+    if not (np.all(ks == k) and np.all(faces == _top_face_code(T[k, :3, :3]))):
+        return "off_face", k, dz
+    if abs(dz) > z_tolerance_m:
+        return "z_error", k, dz
+    return "picked", k, dz
 
 
 def check_pick(objects: list[dict], T_base_tool: np.ndarray) -> tuple[bool, dict]:
-    """Apply the success rule to one pick.
+    """Apply ``judge_pick`` (18 mm cup, 2 mm) to one pick against a frame's objects.
 
     Args:
         objects: dicts with ``T_base_obj`` ((4, 4), m, box centre) and ``size_m`` ((3,), m);
@@ -47,28 +111,16 @@ def check_pick(objects: list[dict], T_base_tool: np.ndarray) -> tuple[bool, dict
 
     Returns:
         (success, detail) where detail has ``object`` (id or index, or None), ``z_err_m``,
-        ``footprint_ok``.
+        ``outcome``.
     """
-    p = np.asarray(T_base_tool, dtype=np.float64)[:3, 3]
-    best, best_z = None, -math.inf
-    for idx, ob in enumerate(objects):
-        c, u, v, half, n = _top_face(np.asarray(ob["T_base_obj"], float), np.asarray(ob["size_m"]))
-        if n[2] <= 1e-9:
-            continue
-        # the face point straight below/above p (along base z)
-        s = np.dot(c - p, n) / n[2]
-        x = p + np.array([0.0, 0.0, s])
-        a, b = np.dot(x - c, u), np.dot(x - c, v)
-        if abs(a) <= half[0] and abs(b) <= half[1] and x[2] > best_z:
-            best, best_z = (idx, ob, c, u, v, half, x), x[2]
-    if best is None:
-        return False, {"object": None, "z_err_m": None, "footprint_ok": False}
-    idx, ob, c, u, v, half, x = best
-    a, b = np.dot(x - c, u), np.dot(x - c, v)
-    foot = abs(a) + CUP_RADIUS_M <= half[0] and abs(b) + CUP_RADIUS_M <= half[1]
-    z_err = float(p[2] - x[2])
-    ok = bool(foot and abs(z_err) <= Z_TOL_M)
-    return ok, {"object": ob.get("id", idx), "z_err_m": z_err, "footprint_ok": bool(foot)}
+    if not objects:
+        return False, {"object": None, "z_err_m": None, "outcome": "off_face"}
+    T = np.stack([np.asarray(o["T_base_obj"], float) for o in objects])
+    size = np.stack([np.asarray(o["size_m"], float) for o in objects])
+    outcome, k, dz = judge_pick(T, size, np.asarray(T_base_tool, float)[:3, 3])
+    obj = None if k < 0 else objects[k].get("id", k)
+    z = None if math.isnan(dz) else dz
+    return outcome == "picked", {"object": obj, "z_err_m": z, "outcome": outcome}
 
 
 def load_truth(bin_dir) -> dict[str, list[dict]]:

@@ -138,9 +138,22 @@ def _synth_bin(args) -> int:
     get_light(args.light)
     out = Path(args.out)
     prepare_outdir(out, force=args.force)
+    if not 0.05 <= args.scale <= 1.0:
+        raise InputError(f"--scale {args.scale}: the image scale must lie in [0.05, 1]")
+    pile = {}
+    if args.block_size is not None:
+        if min(args.block_size) <= 0:
+            raise InputError(f"--block-size {args.block_size}: side lengths must be > 0 mm")
+        pile["block_size_m"] = tuple((1e-3 * v, 1e-3 * v) for v in args.block_size)
     rig = get_rig(args.rig)
+    if args.scale != 1.0:
+        from ._render import scale_rig
+
+        rig = scale_rig(rig, args.scale)
     key = jax.random.key(args.seed)
-    frames_in = bin_frames(key, rig, n_frames=args.n, n_objects=args.objects, height_m=args.height)
+    frames_in = bin_frames(
+        key, rig, n_frames=args.n, n_objects=args.objects, height_m=args.height, **pile
+    )
 
     def render(i):
         scene, T, kn = frames_in[i]
@@ -291,6 +304,14 @@ def add_synth_bin_parsers(synth_subparsers) -> None:
     b.add_argument(
         "--height", type=float, default=0.45, metavar="M",
         help="camera 0 above the bin floor (m), eye-in-hand",
+    )  # fmt: skip
+    b.add_argument(
+        "--scale", type=float, default=1.0,
+        help="image size relative to the rig's 640x480 (e.g. 0.4: 256x192), cameras scaled too",
+    )  # fmt: skip
+    b.add_argument(
+        "--block-size", type=float, nargs=3, metavar=("L", "W", "T"),
+        help="identical blocks of these sides (mm); default: random 40-70 x 40-70 x 20-40 mm",
     )  # fmt: skip
     b.set_defaults(func=_synth_bin)
 

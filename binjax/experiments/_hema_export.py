@@ -1,0 +1,107 @@
+"""The Hema experiments' run directory: what ``binjax export --from`` turns into a bundle.
+
+``run_files`` returns the files (name -> writer) of ``OUT/<experiment>/``: the true cameras
+of the (scaled) rig, ``export.json`` (pipeline kind ``hema`` with its JSON config, the
+eye-in-hand transforms ``T_flange_cam0`` and the fixed view pose ``T_base_flange``, the
+bin's safety envelope), ``weights.npz`` (the depth net) and a golden stereo pair with the
+JAX pipeline's result on it (``docs/bundle.md``).
+"""
+
+import io
+import json
+
+import cv2
+import jax
+import numpy as np
+
+from ..depth import hema_locate, params_to_weights
+from ..synth._pile import random_pile
+from ..synth._scene import bin_000
+
+APPROACH_HEIGHT_M = 0.10
+MAX_AGE_S = 1.0
+
+
+def pipeline_config(cfg, net) -> dict:
+    """The runtime's JSON config of the paper pipeline as ``cfg`` ran it, with ``net``'s
+    feature scaling and depth range (``binjax.runtime._hema_np``'s keys)."""
+    return {
+        "preset": cfg.preset,
+        "combine": cfg.combine,
+        "feature_scale": np.asarray(net.feature_scale, np.float64).tolist(),
+        "z_scale": [float(z) for z in net.z_scale],
+        "target_range": 0.8,
+    }
+
+
+def safety_envelope(*, approach_height_m: float = APPROACH_HEIGHT_M) -> dict:
+    """The bin's inner box in the base frame (m): a pick must lie inside it."""
+    b = bin_000()
+    c = np.asarray(b.T)[:3, 3]
+    half = np.array([b.inner_m[0] / 2, b.inner_m[1] / 2, 0.0])
+    lo, hi = c - half, c + half + np.array([0.0, 0.0, b.inner_m[2]])
+    return {
+        "frame": "base",
+        "box_min_m": lo.tolist(),
+        "box_max_m": hi.tolist(),
+        "approach_height_m": approach_height_m,
+        "max_age_s": MAX_AGE_S,
+    }
+
+
+def _png(img: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", np.asarray(img, np.uint8))
+    assert ok
+    return buf.tobytes()
+
+
+def run_files(key, world, net, cfg) -> dict:
+    """The run directory's files (name -> writer(path)) for the trained ``net``.
+
+    Args:
+        key: PRNG key of the golden pile and its sensor noise.
+        world: the experiment's ``_hema.World`` (rig, view pose, renderer).
+        net: the trained net (``_hema.NetResult``) the bundle carries.
+        cfg: the experiment's config.
+    """
+    config = pipeline_config(cfg, net)
+    weights = params_to_weights(net.params)
+    T_bf = np.asarray(world.mount(cfg.pick_height_m), np.float64)
+    kp, kr = jax.random.split(key)
+    scene = random_pile(kp, n_objects=cfg.n_objects, block_size_m=cfg.block_size_m)
+    frame = world.render(kr, scene, T_bf)
+    left, right = np.asarray(frame.images[0]), np.asarray(frame.images[1])
+    locate = hema_locate(left, right, config=config, weights=weights)
+    spec = {
+        "pipeline": {"kind": "hema", "config": config},
+        "mount": "flange",
+        "cameras": [f"camera-{k}.cameramodel" for k in range(len(world.rig.cameras))],
+        "transforms": {
+            "T_flange_cam0": np.asarray(world.rig.T_mount_cam0).tolist(),
+            "T_base_flange": T_bf.tolist(),
+        },
+        "safety": safety_envelope(),
+        "weights": "weights.npz",
+        "golden": {"left": "golden-left.png", "right": "golden-right.png",
+                   "locate": "golden-locate.json"},
+    }  # fmt: skip
+
+    def write_npz(path):
+        buf = io.BytesIO()
+        np.savez(buf, **weights)
+        path.write_bytes(buf.getvalue())
+
+    from ..io import write_cameramodel
+
+    files = {
+        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
+        for k, c in enumerate(world.rig.cameras)
+    }
+    files |= {
+        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
+        "weights.npz": write_npz,
+        "golden-left.png": lambda path: path.write_bytes(_png(left)),
+        "golden-right.png": lambda path: path.write_bytes(_png(right)),
+        "golden-locate.json": lambda path: path.write_text(json.dumps(locate, indent=1) + "\n"),
+    }
+    return files

@@ -1,0 +1,242 @@
+"""``binjax.experiments.hema_cobra`` / ``hema_scara`` (papers 000 / 001) and their machinery.
+
+The geometry helpers are checked against synthetic truth (a known 3-D point through the true
+rig; boxes whose top faces are known analytically), the interval helpers against scipy, the
+per-pair analysis against ``binjax.depth.hema_pipeline``; the quick runs assert the claims
+the reports state (the thresholds are the modules' ``CLAIMS``).
+"""
+
+import dataclasses
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.stats
+
+from binjax.camera import project
+from binjax.depth import hema_config, hema_pipeline, init_mlp
+from binjax.errors import InputError
+from binjax.experiments import _hema, hema_cobra, hema_scara, write_report
+from binjax.lie import T_from_rt
+from binjax.synth import bin_000, make_scene, random_pile
+
+REQUIRED = {
+    "depth_success_rate", "z_error_mm_mean", "z_error_mm_max", "train_epochs", "train_time_s",
+    "picked_per_bin_mean", "iou_topmost_atot", "iou_topmost_otsu", "stereo_z_error_mm_mean",
+}  # fmt: skip
+
+
+def _world(scale=0.2, **kw):
+    return _hema.World(dataclasses.replace(hema_cobra.QUICK, image_scale=scale, **kw))
+
+
+def _box_scene(boxes):
+    """Boxes (centre in the bin frame (m), yaw rad, size (m), tilt about x rad)."""
+    T_bin = bin_000().T
+    Ts, sizes = [], []
+    for c, yaw, size, tilt in boxes:
+        cz, sz = np.cos(yaw), np.sin(yaw)
+        Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
+        ct, st = np.cos(tilt), np.sin(tilt)
+        Rx = np.array([[1.0, 0, 0], [0, ct, -st], [0, st, ct]])
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = Rz @ Rx, c
+        Ts.append(T_bin @ T)
+        sizes.append(size)
+    return make_scene(np.array(Ts), np.array(sizes))
+
+
+def test_triangulate_z_recovers_a_known_point():
+    world = _world(scale=1.0)
+    c0, c1 = world.rig.cameras
+    T10 = np.asarray(T_from_rt(jnp.asarray(c1.rt_cam_ref, jnp.float64)))
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        p0 = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.08, 0.08), rng.uniform(0.25, 0.5)])
+        q0 = np.asarray(project(jnp.asarray(p0), c0.intrinsics, lensmodel=c0.lensmodel))
+        p1 = T10[:3, :3] @ p0 + T10[:3, 3]
+        q1 = np.asarray(project(jnp.asarray(p1), c1.intrinsics, lensmodel=c1.lensmodel))
+        assert abs(_hema.triangulate_z(world, q0, q1) - p0[2]) < 1e-6
+
+
+def test_judge_pick_against_analytic_boxes():
+    cup, tol = 0.018, 0.002
+    flat = ((0.0, 0.0, 0.0125), 0.3, (0.06, 0.04, 0.025), 0.0)
+    scene = _box_scene([flat])
+    T_bin = bin_000().T
+    centre = T_bin[:3, :3] @ np.array([0.0, 0.0, 0.025]) + T_bin[:3, 3]  # top face centre
+    assert _hema.judge_pick(scene, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
+    out, k, dz = _hema.judge_pick(scene, centre + [0, 0, 0.003], cup_diameter_m=cup,
+                                  z_tolerance_m=tol)  # fmt: skip
+    assert (out, k) == ("z_error", 0) and abs(dz - 0.003) < 1e-9
+    # 15 mm along the 40 mm side (yaw 0.3): the cup's rim (9 mm) hangs 5 mm over the edge
+    edge = centre + 0.015 * np.array([-np.sin(0.3), np.cos(0.3), 0.0])
+    assert _hema.judge_pick(scene, edge, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    inner = centre + 0.010 * np.array([-np.sin(0.3), np.cos(0.3), 0.0])  # rim 1 mm inside
+    assert _hema.judge_pick(scene, inner, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
+    # a tilted box: its top-face height under the centre is the plane's, cos(tilt) scaled
+    tilt = 0.2
+    sc2 = _box_scene([((0.0, 0.0, 0.05), 0.0, (0.06, 0.04, 0.025), tilt)])
+    c2 = T_bin[:3, 3] + [0.0, 0.0, 0.05 + 0.0125 / np.cos(tilt)]
+    out, k, dz = _hema.judge_pick(sc2, c2, cup_diameter_m=cup, z_tolerance_m=tol)
+    assert out == "picked" and abs(dz) < 1e-9
+    # a second box lying over part of the first face: the cup meets two objects
+    over = ((0.0, 0.015, 0.0375), 0.3, (0.06, 0.04, 0.025), 0.0)
+    sc3 = _box_scene([flat, over])
+    assert _hema.judge_pick(sc3, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    # nothing under the cup
+    miss = centre + [0.12, 0.0, 0.0]
+    assert _hema.judge_pick(scene, miss, cup_diameter_m=cup, z_tolerance_m=tol)[:2] == (
+        "off_face", -1,
+    )  # fmt: skip
+
+
+def test_frame_truth_z_is_the_top_face_depth():
+    # one flat block under a camera looking straight down: z = height - thickness
+    world = _world()
+    scene = _box_scene([((0.01, -0.01, 0.0125), 0.4, (0.06, 0.04, 0.025), 0.0)])
+    h = 0.45
+    frame = world.render(jax.random.key(0), scene, world.mount(h))
+    tr = _hema.frame_truth(world, scene, frame)
+    assert tr["k"] == 0 and abs(tr["z"] - (h - 0.025)) < 2e-5
+
+
+def test_analysis_matches_the_library_pipeline():
+    """The experiment's per-pair analysis (every method at once) gives the paper method's
+    features, centroid and found flag exactly as ``binjax.depth.hema_pipeline``."""
+    for cfg_mod in (hema_cobra, hema_scara):
+        cfg = dataclasses.replace(cfg_mod.QUICK, image_scale=0.2)
+        world = _hema.World(cfg)
+        m = _hema.METHODS.index("ATOT-min" if cfg.combine == "min" else "ATOT-max")
+        pcfg = hema_config({"preset": cfg.preset, "combine": cfg.combine})
+        params = init_mlp(jax.random.key(0), n_hidden=5)
+        for i in range(3):
+            scene = random_pile(jax.random.key(i), n_objects=cfg.n_objects)
+            for light in ("default", "over"):
+                frame = world.render(jax.random.key(10 + i), scene, world.mount(0.45), light=light)
+                a = world.analyse(frame)
+                ref = hema_pipeline(frame.images[0], frame.images[1], params, cfg=pcfg)
+                assert bool(ref.found) == bool(a["found"][m])
+                assert float(ref.threshold) == float(a["T"][m])
+                if a["found"][m]:
+                    np.testing.assert_allclose(a["features"][m], np.asarray(ref.features))
+                    np.testing.assert_allclose(a["c_left"][m], np.asarray(ref.centroid_px))
+
+
+def test_intervals_match_scipy():
+    for k, n in ((0, 12), (5, 12), (83, 100), (100, 100)):
+        ref = scipy.stats.binomtest(k, n).proportion_ci(method="wilson")
+        np.testing.assert_allclose(_hema.wilson(k, n), (ref.low, ref.high), atol=1e-12)
+    x = np.random.default_rng(1).integers(0, 7, 100)
+    mean, lo, hi = _hema.mean_ci(x)
+    ref = scipy.stats.norm.interval(0.95, loc=x.mean(), scale=scipy.stats.sem(x))
+    assert mean == x.mean()
+    np.testing.assert_allclose((lo, hi), ref, rtol=1e-12)
+
+
+def test_iou_and_object_at():
+    a = np.zeros((4, 4), bool)
+    b = np.zeros((4, 4), bool)
+    a[:2, :2] = True
+    b[:2, :] = True
+    assert _hema.iou(a, b) == 0.5 and _hema.iou(a, np.zeros_like(a)) == 0.0
+    assert _hema.iou(np.zeros_like(a), np.zeros_like(a)) == 0.0
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"combine": "mean"}, "combine"),
+        ({"image_scale": 0.5}, "multiple of the papers' 128 x 96"),
+        ({"n_train": 1}, "n_train"),
+        ({"lights": ("default", "disco")}, "disco"),
+        ({"pick_z_sources": ("truth",)}, "pick_z_sources"),
+        ({"flange_height_m": (0.15, 0.3)}, "above the 200 mm bin"),
+        ({"depth_masks": "oracle"}, "depth_masks"),
+    ],
+)
+def test_bad_settings_raise_before_anything_runs(change, match):
+    cfg = dataclasses.replace(hema_cobra.QUICK, **change)
+    with pytest.raises(InputError, match=match):
+        hema_cobra.run(cfg, key=jax.random.key(0))
+
+
+def test_no_object_and_a_diverged_net_are_results_not_crashes():
+    world = _world()
+    scene = random_pile(jax.random.key(0), n_objects=6)
+    frame = world.render(jax.random.key(1), scene, world.mount(0.45))
+    dark = frame._replace(images=jnp.zeros_like(frame.images))
+    assert _hema.locate(world, dark, z_source="truth")["status"] == "no_pick"
+    # one bright square in both images: found; a net with NaN weights: bad_z, never NaN
+    img = np.zeros(frame.images.shape, np.uint8)
+    img[0, 30:60, 40:80] = 150
+    img[1, 30:60, 22:62] = 150  # 18 px disparity: about 0.4 m at 128 x 96
+    square = frame._replace(images=jnp.asarray(img))
+    p = init_mlp(jax.random.key(0), n_hidden=5)
+    bad = _hema.NetResult(
+        label="nan", n_hidden=5, tolerance=1e-3, params=type(p)(W1=p.W1 * np.nan, W2=p.W2),
+        feature_scale=np.stack([np.zeros(10), np.ones(10)]), epochs=0, converged=False,
+        sse=math.nan, sse_history=np.zeros(1), train_time_s=0.0, z_pred=np.zeros(1),
+        z_true=np.zeros(1), scaled_err=np.zeros(1), success=np.zeros(1, bool),
+        z_scale=(0.25, 0.5),
+    )  # fmt: skip
+    loc = _hema.locate(world, square, z_source="net", net=bad)
+    assert loc["status"] == "bad_z" and loc["p_base"] is None
+    st = _hema.locate(world, square, z_source="stereo")
+    assert st["status"] == "ok" and 0.3 < st["z_m"] < 0.5
+    flat = frame._replace(images=jnp.asarray(np.stack([img[0], img[0]])))  # zero disparity
+    assert _hema.locate(world, flat, z_source="stereo")["status"] == "bad_z"
+
+
+def test_depth_data_is_deterministic_per_key():
+    world = _world(depth_masks="truth")
+    a = _hema.render_dataset(jax.random.key(3), world, 2, desc="a")
+    b = _hema.render_dataset(jax.random.key(3), world, 2, desc="b")
+    c = _hema.render_dataset(jax.random.key(4), world, 2, desc="c")
+    for s, t in zip(a, b, strict=True):
+        np.testing.assert_array_equal(s["features"], t["features"])
+        assert s["z"] == t["z"]
+    assert a[0]["z"] != c[0]["z"]
+
+
+def _check_quick(mod, tmp_path):
+    res = mod.run(mod.QUICK, key=jax.random.key(0))
+    hold = res.results["claims"]["hold"]
+    assert hold and all(hold.values()), res.results["claims"]["text"]
+    for text in res.results["claims"]["text"].values():
+        assert text in res.markdown  # the report states the claim the test checks
+    assert REQUIRED <= set(res.metrics)
+    m = res.metrics
+    assert m["train_epochs"]["paper"] == mod.PAPER.epochs
+    assert 0 <= m["depth_success_rate"]["value"] <= 1
+    assert math.isfinite(m["z_error_mm_mean"]["value"])
+    assert {"bin", "atot_vs_otsu", "error_vs_epoch", "z_errors", "pick_runs"} <= set(res.figures)
+    picks = res.results["picks"]["net"]
+    assert len(picks["picked_per_bin"]) == mod.QUICK.n_bins
+    for a in picks["attempts"]:  # never a NaN pick
+        assert a["outcome"] in _hema.PICK_OUTCOMES
+        if "p_base" in a:
+            assert np.all(np.isfinite(a["p_base"]))
+    out = tmp_path / "rep"
+    write_report(out, [res])
+    body = json.loads((out / "results.json").read_text())
+    assert body["experiment"] == mod.NAME and body["config"]["paper"] == mod.QUICK.paper
+    assert REQUIRED <= set(body["metrics"])
+    assert set(body["metrics"]["depth_success_rate"]) == {"value", "paper", "unit"}
+    assert (out / "figures" / f"{mod.NAME}-pick_runs.png").stat().st_size > 0
+    return res
+
+
+@pytest.mark.slow
+def test_hema_cobra_quick_makes_its_claims(tmp_path):
+    res = _check_quick(hema_cobra, tmp_path)
+    assert len(res.results["depth"]) == 2  # Table 1's and the text's readings
+
+
+@pytest.mark.slow
+def test_hema_scara_quick_makes_its_claims(tmp_path):
+    res = _check_quick(hema_scara, tmp_path)
+    assert len(res.results["depth"]) == 1

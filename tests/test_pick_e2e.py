@@ -1,0 +1,116 @@
+"""End to end on loopback: reproduce hema-cobra --quick -> export -> serve -> robot-sim.
+
+100 rendered bins (``binjax synth bin``, the experiment's blocks, image scale and view
+height) are served by ``binjax serve`` from the exported bundle to ``binjax robot-sim``.
+Checked: every frame is handled exactly once (no pick lost or duplicated), every pick on
+the wire equals the JAX pipeline's (``binjax.depth.hema_locate`` + ``reference_pick``)
+within 1e-6 relative, and the simulator's verdicts are the experiment's success rule
+(``binjax.runtime.judge_pick``) applied to the JAX picks.
+"""
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from binjax.cli import main
+from binjax.experiments import hema_cobra
+
+N_BINS = 100
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _binjax(*args) -> list[str]:
+    return [
+        sys.executable,
+        "-c",
+        "import sys; from binjax.cli import main; sys.exit(main())",
+        *args,
+    ]
+
+
+@pytest.mark.slow
+def test_reproduce_export_serve_robot_sim_100_bins(tmp_path):
+    from binjax.depth import hema_locate
+    from binjax.export import reference_pick
+    from binjax.io import read_cameramodel
+    from binjax.runtime import judge_pick, pose_from_wire, read_bundle
+
+    reports, bundle, bins = tmp_path / "reports", tmp_path / "bundle", tmp_path / "bins"
+    assert main(["reproduce", "hema-cobra", "--quick", "--out", str(reports)]) == 0
+    run_dir = reports / "hema-cobra"
+    assert (run_dir / "export.json").is_file()
+    assert main(["export", "--from", str(run_dir), "--out", str(bundle)]) == 0
+    cfg = hema_cobra.QUICK
+    sides = [str(1e3 * lo) for lo, _ in cfg.block_size_m]
+    assert main([
+        "synth", "bin", "--objects", str(cfg.n_objects), "--n", str(N_BINS), "--seed", "7",
+        "--scale", str(cfg.image_scale), "--height", str(cfg.pick_height_m),
+        "--block-size", *sides, "--out", str(bins),
+    ]) == 0  # fmt: skip
+
+    port, log = _free_port(), tmp_path / "sim.json"
+    server = subprocess.Popen(
+        _binjax("serve", "--bundle", str(bundle), "--port", str(port), "--images", str(bins),
+                "--replay"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        for _ in range(300):  # wait for the listening socket (the server self-tests first)
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert server.poll() is None, server.stderr.read().decode()
+            time.sleep(0.2)
+        sim = subprocess.run(
+            _binjax("robot-sim", "--connect", f"127.0.0.1:{port}", "--bin-from", str(bins),
+                    "--idle", "5", "--log", str(log)),
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert sim.returncode == 0, sim.stderr
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    res = json.loads(log.read_text())
+    picks = res["picks"]
+    frames = [p["frame"] for p in picks] + [n["frame"] for n in res.get("no_picks", [])]
+    assert sorted(frames) == [f"{i:04d}" for i in range(N_BINS)], "a frame lost or repeated"
+    assert len({p["pick_id"] for p in picks}) == len(picks)
+
+    b = read_bundle(bundle)
+    cam0 = read_cameramodel(bins / "camera-0.cameramodel")
+    truth = json.loads((bins / "truth.json").read_text())["frames"]
+    T_base_cam0 = b.transforms["T_base_cam0"]
+    verdicts_sim, verdicts_rule = [], []
+    for p in picks:
+        i = int(p["frame"])
+        left = cv2.imread(str(bins / f"{i:04d}-left.png"), cv2.IMREAD_GRAYSCALE)
+        right = cv2.imread(str(bins / f"{i:04d}-right.png"), cv2.IMREAD_GRAYSCALE)
+        loc = hema_locate(left, right, config=b.config, weights=b.weights)
+        ref = np.asarray(reference_pick(loc, cam0, T_base_cam0)["T_base_tool"])
+        T = pose_from_wire(p["pose"], "mm_zyz_deg")
+        np.testing.assert_allclose(T[:3, 3], ref[:3, 3], rtol=1e-6)
+        np.testing.assert_allclose(T[:3, :3], ref[:3, :3], atol=1e-6)
+        objs = truth[i]["objects"]
+        outcome, _, _ = judge_pick(
+            np.stack([o["T_base_obj"] for o in objs]),
+            np.stack([o["size_m"] for o in objs]),
+            ref[:3, 3],
+        )
+        verdicts_rule.append(outcome == "picked")
+        verdicts_sim.append(p["outcome"] == "picked")
+    assert verdicts_sim == verdicts_rule
+    assert res["duplicates"] == [] and res["anomalies"] == []
+    # the paper pipeline finds a blob in only some frames (see the hema-cobra report); the
+    # parity checks above need enough picks not to be vacuous
+    assert len(picks) >= 10, f"only {len(picks)} of {N_BINS} frames gave a pick"
