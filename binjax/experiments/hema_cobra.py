@@ -33,8 +33,9 @@ CLAIMS = Claims(
     heldout_error_mm_min=2.0,
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
-    atot_minus_otsu_min=0.0,
-    atot_fails_under=(("uneven", 0.1), ("over", 0.25)),
+    pick_truth_mean_min=0.5,
+    atot_minus_otsu_min=0.1,
+    atot_fails_under=(("uneven", 0.5), ("over", 0.5)),
 )
 
 

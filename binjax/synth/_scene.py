@@ -51,8 +51,10 @@ class BinSpec:
     effective_m: tuple[float, float] = (0.260, 0.200)
     wall_m: float = 0.010
     T_base_bin: tuple = tuple(map(tuple, np.eye(4)))
-    floor_albedo: tuple[float, float, float] = (0.22, 0.22, 0.24)
-    wall_albedo: tuple[float, float, float] = (0.30, 0.30, 0.32)
+    # a dark grey plastic bin: with lighter walls the rim, close to the light, outshines the
+    # topmost block and no histogram threshold can find it (the papers' premise needs this)
+    floor_albedo: tuple[float, float, float] = (0.08, 0.08, 0.09)
+    wall_albedo: tuple[float, float, float] = (0.12, 0.12, 0.13)
     table_albedo: tuple[float, float, float] = (0.12, 0.12, 0.12)
 
     @property
