@@ -20,7 +20,7 @@ def real_corners():
     Returns:
         (q, seen, p_target, imagersizes): (2, 13, 54, 2), (2, 13, 54), (54, 3), [(w, h)] * 2.
     """
-    from binjax.calib._from_images import detect_views
+    from binjax.calib import detect_views
     from binjax.targets import load_target
 
     if not REALDATA.is_dir():

@@ -129,7 +129,7 @@ def main() -> None:
 
             from binjax.depth import hema_locate, init_mlp, params_to_weights
             from binjax.export import reference_pick
-            from binjax.runtime._hema_np import PRESETS
+            from binjax.base import PRESETS
 
             weights = params_to_weights(init_mlp(jax.random.key(0), n_hidden=5))
             weights = {k: np.asarray(v) for k, v in weights.items()}

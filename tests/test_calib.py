@@ -18,7 +18,7 @@ from binjax.calib import (
     solve,
     synthetic_capture,
 )
-from binjax.calib._from_images import detect_views
+from binjax.calib import detect_views
 from binjax.errors import InputError
 from binjax.experiments.calibration import opencv_stereo
 from binjax.targets import load_target

@@ -24,7 +24,7 @@ def real_cal():
     """binjax's calibration of the OpenCV stereo set (no outlier rejection), and its inputs."""
     if not STEREO.is_dir():
         pytest.skip(f"real data not available: {STEREO} does not exist")
-    from binjax.calib._from_images import detect_views
+    from binjax.calib import detect_views
     from binjax.targets import load_target
 
     target = load_target("chessboard_9x6_25mm")

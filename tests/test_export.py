@@ -13,7 +13,7 @@ from binjax.export import export_from_run, write_bundle
 from binjax.export._demo import demo_setup
 from binjax.io import write_cameramodel
 from binjax.runtime import BundleError, read_bundle, sha256_hex
-from binjax.runtime._cli import _main
+from binjax.cli import main as _main
 
 
 @pytest.fixture(scope="module")

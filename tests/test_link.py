@@ -431,13 +431,13 @@ def test_cli_serve_and_robot_sim(tmp_path, capsys):
     import subprocess
     import sys
 
-    from binjax.runtime._cli import _main
+    from binjax.cli import main as _main
 
     bundle, bins, frames = _drawn_bins(tmp_path, 4)
     cmd = [
         sys.executable,
         "-m",
-        "binjax.runtime._cli",
+        "binjax.cli._main",
         "serve",
         "--bundle",
         str(bundle),

@@ -25,7 +25,7 @@ from binjax.runtime import (
     unproject_to_depth_np,
 )
 from binjax.runtime._camera_np import CameraNP
-from binjax.runtime._cli import _main
+from binjax.cli import main as _main
 
 
 def _np_camera(cam) -> CameraNP:
@@ -63,7 +63,7 @@ def _random_points_base(rng, setup, n):
 
 def test_import_does_not_pull_jax():
     code = (
-        "import sys, binjax.runtime, binjax.runtime._cli, binjax.runtime._robot_sim;"
+        "import sys, binjax.runtime, binjax.cli, binjax.runtime._robot_sim;"
         "bad = [m for m in sys.modules if m == 'jax' or m.startswith('jax.')];"
         "print(bad); sys.exit(1 if bad else 0)"
     )
@@ -327,7 +327,7 @@ def test_cli_pick_send(tmp_path, setup, capsys):
 @pytest.mark.slow
 def test_hema_parity_with_the_jax_pipeline_golden_and_100_bins(tmp_path, setup):
     depth = pytest.importorskip("binjax.depth")
-    from binjax.runtime._hema_np import PRESETS
+    from binjax.base import PRESETS
 
     w = depth.params_to_weights(depth.init_mlp(jax.random.key(0), n_hidden=5))
     w = {k: np.asarray(v) for k, v in w.items()}

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from binjax import segment as S
-from binjax.camera import CameraModel
 from binjax.errors import InputError
 
 
@@ -212,7 +211,7 @@ def test_largest_blob_vmap_equals_loop():
         np.testing.assert_array_equal(np.asarray(batched.centroid[k]), np.asarray(one.centroid))
 
 
-def test_full_resolution_centroid_and_base_frame():
+def test_full_resolution_centroid():
     # a block aligned with the 5 x 5 decimation: its full-size centroid (OpenCV) is the
     # small-image centroid mapped by to_full_resolution
     full = np.zeros((480, 640), np.uint8)
@@ -222,20 +221,6 @@ def test_full_resolution_centroid_and_base_frame():
     q = S.to_full_resolution(b.centroid, small_size=(128, 96), full_size=(640, 480))
     _, _, _, cents = cv2.connectedComponentsWithStats((full > 127).astype(np.uint8), 8)
     np.testing.assert_allclose(np.asarray(q), cents[1], atol=1e-12)
-    # pixel + depth -> base frame: ground truth projected with cv2.projectPoints
-    K = np.array([[800.0, 0, 321.0], [0, 805.0, 239.0], [0, 0, 1]])
-    d = np.array([-0.2, 0.05, 1e-3, -5e-4, 0.01])
-    cam = CameraModel("opencv5", np.r_[800.0, 805.0, 321.0, 239.0, d], (640, 480))
-    rng = np.random.default_rng(8)
-    p_cam = np.c_[rng.uniform(-0.1, 0.1, (6, 2)), rng.uniform(0.3, 0.6, 6)]
-    q_px, _ = cv2.projectPoints(p_cam, np.zeros(3), np.zeros(3), K, d)
-    R, _ = cv2.Rodrigues(np.array([0.1, -0.2, 3.0]))
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, [0.4, -0.1, 0.6]
-    p_base = S.centroid_to_base(q_px[:, 0], p_cam[:, 2], cam, T)
-    np.testing.assert_allclose(np.asarray(p_base), p_cam @ R.T + T[:3, 3], atol=1e-9)
-    with pytest.raises(InputError, match="4x4"):
-        S.centroid_to_base(q_px[:, 0], p_cam[:, 2], cam, np.eye(3))
 
 
 # ------------------------------------------------------------------ smooth thresholds

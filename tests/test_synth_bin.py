@@ -35,7 +35,7 @@ from binjax.synth import (
     view_pose,
     visible_top_face,
 )
-from binjax.synth._synth_cli import add_synth_bin_parsers
+from binjax.cli._synth_bin import add_synth_bin_parsers
 
 N_PILES = 200
 

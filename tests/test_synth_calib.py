@@ -17,7 +17,7 @@ from binjax.camera import CameraModel, project
 from binjax.detect import detect
 from binjax.errors import InputError
 from binjax.io import read_cameramodel
-from binjax.synth._calib_cli import add_synth_calib_parser
+from binjax.cli._synth_calib import add_synth_calib_parser
 from binjax.synth._capture import synth_calib_capture
 from binjax.synth._rigs import rig
 from binjax.synth._robots import calibration_trajectory

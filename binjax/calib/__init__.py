@@ -10,6 +10,9 @@ from .. import _jax  # noqa: F401
 from ._calibrate import MIN_VIEWS as MIN_VIEWS
 from ._calibrate import Calibration as Calibration
 from ._calibrate import calibrate as calibrate
+from ._from_images import calibrate_images as calibrate_images
+from ._from_images import detect_views as detect_views
+from ._from_images import pair_views as pair_views
 from ._handeye import HANDEYE_CLOSED_FORMS as HANDEYE_CLOSED_FORMS
 from ._handeye import HANDEYE_MODES as HANDEYE_MODES
 from ._handeye import MIN_HANDEYE_VIEWS as MIN_HANDEYE_VIEWS
@@ -38,6 +41,9 @@ from ._time_offset import estimate_time_offset as estimate_time_offset
 from ._time_offset import interpolate_poses as interpolate_poses
 
 __all__ = [
+    "calibrate_images",
+    "detect_views",
+    "pair_views",
     "MIN_VIEWS",
     "Calibration",
     "calibrate",

@@ -1,10 +1,7 @@
 """Calibration from image files: pair views across cameras, detect, calibrate, write OUTDIR."""
 
 import glob
-import json
 import re
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -137,80 +134,3 @@ def calibrate_images(
         outlier_sigma=outlier_sigma,
     )
     return cal, failed
-
-
-def prepare_outdir(outdir: Path, *, force: bool) -> None:
-    """Refuse to touch an existing, non-empty OUTDIR unless ``force``; nothing is written."""
-    if outdir.exists() and not outdir.is_dir():
-        raise InputError(f"--out {outdir} exists and is not a directory")
-    if outdir.is_dir() and any(outdir.iterdir()) and not force:
-        raise InputError(
-            f"--out {outdir} already holds files; choose a new directory or pass --force to"
-            " replace it"
-        )
-
-
-def write_outdir(outdir: Path, files: dict[str, callable], *, force: bool) -> None:
-    """Write every file into a temporary sibling directory, then move it into place whole."""
-    prepare_outdir(outdir, force=force)
-    outdir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.", dir=outdir.parent))
-    try:
-        for name, write in files.items():
-            write(tmp / name)
-        if outdir.exists():
-            shutil.rmtree(outdir)
-        tmp.rename(outdir)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
-
-
-def calibration_files(cal: Calibration, failed: list[dict], target: Target) -> dict:
-    """The OUTDIR contents of ``binjax calibrate``, as name -> writer(path)."""
-    from ..io import write_cameramodel, write_opencv_yaml
-
-    report = cal.report()
-    report["target"] = target.name
-    report["failed_images"] = failed
-    files = {}
-    mrcal_ok = cal.lensmodel not in ("fisheye", "opencv14")
-    if mrcal_ok:
-        for k, cam in enumerate(cal.cameras):
-            files[f"camera-{k}.cameramodel"] = lambda p, cam=cam, k=k: write_cameramodel(
-                p, cam, note=f"binjax calibrate: camera {k}, rms {cal.rms_px(k):.4f} px (OpenCV)"
-            )
-    else:
-        report["note"] = f"mrcal cannot carry {cal.lensmodel}: see opencv.yml"
-    files["opencv.yml"] = lambda p: write_opencv_yaml(p, cal.cameras)
-    files["report.json"] = lambda p: p.write_text(json.dumps(report, indent=2) + "\n")
-    return files
-
-
-def summary(cal: Calibration, failed: list[dict]) -> str:
-    """A one-screen text summary of a calibration."""
-    rep = cal.report()
-    lines = [
-        f"binjax calibrate: {len(cal.cameras)} camera(s), model {cal.lensmodel},"
-        f" {rep['n_views_used']} views, {rep['n_points_used']} points",
-        f"  RMS {rep['rms_px']:.4f} px (OpenCV convention), per camera "
-        + ", ".join(f"{r:.4f}" for r in rep["rms_px_per_camera"]),
-        f"  outliers dropped: {rep['outliers']['count']};  LM steps {rep['solver']['steps']},"
-        f" converged {rep['solver']['converged']}",
-    ]
-    sig = cal.intrinsics_sigma()
-    for k, cam in enumerate(cal.cameras):
-        fx, fy, cx, cy = np.asarray(cam.intrinsics[:4])
-        s = sig[k]
-        lines.append(
-            f"  camera {k}: fx {fx:.2f}+-{s[0]:.2f}  fy {fy:.2f}+-{s[1]:.2f}"
-            f"  cx {cx:.2f}+-{s[2]:.2f}  cy {cy:.2f}+-{s[3]:.2f}"
-        )
-    if "baseline_m" in rep:
-        lines.append(f"  baseline {1000 * rep['baseline_m']:.2f} mm")
-    worst = sorted(rep["per_view"], key=lambda v: -v["rms_px"])[:3]
-    lines.append("  worst views: " + ", ".join(f"{v['name']} {v['rms_px']:.3f}" for v in worst))
-    if failed:
-        lines.append(f"  {len(failed)} image(s) not used:")
-        lines += [f"    {f['name']}: {f['reason']}" for f in failed[:8]]
-    return "\n".join(lines)

@@ -6,13 +6,13 @@ mrcal stores ``LENSMODEL_OPENCV*``. Pixel (0, 0) is the centre of the top-left p
 """
 
 from .. import _jax  # noqa: F401
-from ._lensmodels import LENSMODELS as LENSMODELS
-from ._lensmodels import NUM_DISTORTION as NUM_DISTORTION
-from ._lensmodels import LensModelError as LensModelError
-from ._lensmodels import check_lensmodel as check_lensmodel
-from ._lensmodels import lensmodel_from_mrcal as lensmodel_from_mrcal
-from ._lensmodels import mrcal_lensmodel as mrcal_lensmodel
-from ._lensmodels import num_intrinsics as num_intrinsics
+from ..base import LENSMODELS as LENSMODELS
+from ..base import NUM_DISTORTION as NUM_DISTORTION
+from ..base import LensModelError as LensModelError
+from ..base import check_lensmodel as check_lensmodel
+from ..base import lensmodel_from_mrcal as lensmodel_from_mrcal
+from ..base import mrcal_lensmodel as mrcal_lensmodel
+from ..base import num_intrinsics as num_intrinsics
 from ._model import CameraModel as CameraModel
 from ._project import project as project
 from ._project import unproject as unproject

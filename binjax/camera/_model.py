@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._lensmodels import check_lensmodel, num_intrinsics
+from ..base import check_lensmodel, num_intrinsics
 
 
 class CameraModel(eqx.Module):

@@ -2,7 +2,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._lensmodels import NUM_DISTORTION, check_lensmodel
+from ..base import NUM_DISTORTION, check_lensmodel
 
 
 def _safe_inv(z: Float[Array, "..."]) -> Float[Array, "..."]:

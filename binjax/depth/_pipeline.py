@@ -14,10 +14,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ..base import check_weights_np, normalize_config
 from ..errors import InputError
 from ..segment import (
     above_mean_mask,
     atot_level,
+    check_pair,
+    combine_levels,
     largest_blob,
     masked_gaussian,
     otsu_level,
@@ -25,7 +28,6 @@ from ..segment import (
     to_full_resolution,
     to_gray_levels,
 )
-from ..segment._threshold import check_pair, combine_levels
 from ._features import canny, scale_features, svd_features, target_to_z, unify
 from ._mlp import MLPParams, mlp_forward
 
@@ -60,13 +62,11 @@ class HemaConfig:
 def hema_config(config: dict | str | None) -> HemaConfig:
     """The JSON pipeline config (dict, preset name ``"cobra"`` / ``"scara"``, or None for the
     defaults) -> the static ``HemaConfig``. The JSON keys, defaults and validation live in one
-    place, ``binjax.runtime._hema_np.normalize_config``; this is the only mapping to JAX.
+    place, ``binjax.base.normalize_config``; this is the only mapping to JAX.
 
     Returns:
         HemaConfig. InputError for unknown keys or bad values.
     """
-    from ..runtime._hema_np import normalize_config
-
     c = normalize_config(config)
     g = c["gaussian"]
     fs = c["feature_scale"]
@@ -90,8 +90,6 @@ def weights_to_params(weights: dict, *, n_features: int = 10) -> MLPParams:
     """The runtime's weights dict ``{"W1": (H, n + 1), "W2": (1, H + 1)}`` -> MLPParams.
 
     InputError for wrong shapes or non-finite values."""
-    from ..runtime._hema_np import check_weights_np
-
     W1, W2 = check_weights_np(weights, n_features)
     return MLPParams(W1=jnp.asarray(W1), W2=jnp.asarray(W2))
 

@@ -8,6 +8,7 @@ from . import handeye as handeye
 from . import hema_cobra as hema_cobra
 from . import hema_scara as hema_scara
 from ._report import ExperimentResult as ExperimentResult
+from ._report import check_report_dir as check_report_dir
 from ._report import write_report as write_report
 
 REGISTRY = {
@@ -20,6 +21,7 @@ REGISTRY = {
 __all__ = [
     "REGISTRY",
     "ExperimentResult",
+    "check_report_dir",
     "calibration",
     "handeye",
     "hema_cobra",

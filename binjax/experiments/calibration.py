@@ -521,7 +521,7 @@ def run(cfg: Config, *, key) -> ExperimentResult:
             f" noise {cfg.noise_px} px per coordinate, model {cfg.lensmodel}.\n"
         )
     else:
-        from ..calib._from_images import detect_views
+        from ..calib import detect_views
         from ..targets import load_target
 
         target = load_target(cfg.target)

@@ -1,6 +1,6 @@
 """A small synthetic eye-in-hand set-up for tests, benchmarks and ``binjax export --demo``.
 
-The true ``stereo70`` rig (``binjax.synth._rigs``) on the flange, camera 0 450 mm above the
+The true ``stereo70`` rig (``binjax.synth.rig``) on the flange, camera 0 450 mm above the
 bin floor looking straight down; objects are bright horizontal disks drawn with OpenCV into
 both images through the true cameras (distortion included).
 """
@@ -8,7 +8,7 @@ both images through the true cameras (distortion included).
 import cv2
 import numpy as np
 
-from ..synth._rigs import BIN_ORIGIN_BASE, rig
+from ..synth import BIN_ORIGIN_BASE, rig
 
 BIN_HALF_M = np.array([0.13, 0.10])  # 260 x 200 mm effective area (000)
 BIN_HEIGHT_M = 0.2

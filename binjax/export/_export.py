@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..runtime._bundle import MANIFEST, SCHEMA_VERSION, read_bundle, sha256_hex, validate_manifest
+from ..runtime import MANIFEST, SCHEMA_VERSION, read_bundle, sha256_hex, validate_manifest
 
 _MOUNTS = ("flange", "base")
 
@@ -270,8 +270,45 @@ def _load_T(path: Path, key: str | None = None) -> np.ndarray:
     return np.asarray(T, dtype=np.float64)
 
 
+def _cameras_in(d: Path) -> list[Path]:
+    """The camera files a run directory carries (export.json's list, else camera-K)."""
+    e = d / "export.json"
+    if e.is_file():
+        names = json.loads(e.read_text()).get("cameras") or []
+        if names:
+            return [d / c for c in names]
+    return sorted(d.glob("camera-*.cameramodel"))
+
+
+def _camera_source(carried: dict, cameras_from) -> list[Path]:
+    """The camera files to ship: from ``cameras_from`` or the one --from that has cameras."""
+    if cameras_from is not None:
+        d = Path(cameras_from)
+        cams = carried.get(d) or (_cameras_in(d) if d.is_dir() else [])
+        if not cams:
+            raise InputError(
+                f"--cameras {d} holds no cameras (camera-K.cameramodel or an export.json"
+                " that lists cameras); give the directory binjax calibrate wrote"
+            )
+        return cams
+    if not carried:
+        raise InputError("no cameras: add the binjax calibrate directory as another --from")
+    if len(carried) > 1:
+        names = " and ".join(str(d) for d in carried)
+        raise InputError(
+            f"--from {names} both carry cameras; choose the ones to ship with --cameras FOLDER"
+            " (nothing was written)"
+        )
+    return next(iter(carried.values()))
+
+
 def export_from_run(
-    run_dirs, out: str | os.PathLike, *, overrides: dict | None = None, force: bool = False
+    run_dirs,
+    out: str | os.PathLike,
+    *,
+    overrides: dict | None = None,
+    cameras_from: str | os.PathLike | None = None,
+    force: bool = False,
 ) -> Path:
     """Export a bundle from what ``binjax reproduce``, ``calibrate`` or ``handeye`` wrote.
 
@@ -287,6 +324,10 @@ def export_from_run(
         out: the bundle (directory or FILE.zip).
         overrides: spec keys to set or replace (``pipeline``, ``safety``, ``transforms``
             (e.g. the view pose ``T_base_flange``), ``mount``), as JSON types.
+        cameras_from: the one directory whose cameras the bundle ships. Needed when two
+            ``run_dirs`` carry cameras (a user's calibration and an experiment's synthetic rig):
+            that is refused rather than letting one silently win. It may also be a directory
+            not among ``run_dirs`` (e.g. a ``binjax calibrate`` output).
         force: replace an existing ``out``.
 
     Returns:
@@ -296,7 +337,7 @@ def export_from_run(
 
     dirs = [Path(d) for d in ([run_dirs] if isinstance(run_dirs, str | os.PathLike) else run_dirs)]
     spec: dict = {"transforms": {}}
-    cameras = None
+    carried: dict[Path, list] = {}  # directory -> the cameras it carries
     golden = None
     weights = None
     for d in dirs:
@@ -306,8 +347,8 @@ def export_from_run(
         if (d / "export.json").is_file():
             found = True
             e = json.loads((d / "export.json").read_text())
-            cams = [read_cameramodel(d / c) for c in e.get("cameras", [])]
-            cameras = cams or cameras
+            if e.get("cameras"):
+                carried[d] = [d / c for c in e["cameras"]]
             spec.update({k: e[k] for k in ("pipeline", "safety", "mount") if k in e})
             spec["transforms"].update(e.get("transforms", {}))
             if e.get("weights"):
@@ -331,11 +372,9 @@ def export_from_run(
             else:
                 spec["transforms"]["T_base_cam0"] = hand["T_base_cam"]
                 spec.setdefault("mount", "base")
-            if cameras is None and cams:
-                cameras = [read_cameramodel(c) for c in cams]
-        elif cams:
+        if cams:
             found = True
-            cameras = [read_cameramodel(c) for c in cams]
+            carried.setdefault(d, cams)
         if not found:
             raise InputError(
                 f"--from {d} holds no export.json, camera-K.cameramodel or hand-eye report.json;"
@@ -351,8 +390,7 @@ def export_from_run(
             raise InputError(
                 f"the bundle needs '{k}' and no --from directory gave it; pass it as an option"
             )
-    if cameras is None:
-        raise InputError("no cameras: add the binjax calibrate directory as another --from")
+    cameras = [read_cameramodel(p) for p in _camera_source(carried, cameras_from)]
     return write_bundle(
         out,
         cameras=cameras,

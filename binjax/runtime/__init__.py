@@ -3,6 +3,9 @@
 See ``docs/bundle.md`` (the export bundle) and ``docs/protocol.md`` (the robot link).
 """
 
+from ..base import check_pick as check_pick
+from ..base import judge_pick as judge_pick
+from ._bundle import MANIFEST as MANIFEST
 from ._bundle import SCHEMA_VERSION as SCHEMA_VERSION
 from ._bundle import Bundle as Bundle
 from ._bundle import BundleError as BundleError
@@ -30,13 +33,12 @@ from ._poses import legacy_line as legacy_line
 from ._poses import pose_from_wire as pose_from_wire
 from ._poses import pose_to_wire as pose_to_wire
 from ._robot_sim import RobotSim as RobotSim
-from ._robot_sim import check_pick as check_pick
-from ._robot_sim import judge_pick as judge_pick
 from ._robot_sim import load_truth as load_truth
 from ._source import DirectorySource as DirectorySource
 from ._source import read_gray as read_gray
 
 __all__ = [
+    "MANIFEST",
     "SCHEMA_VERSION",
     "Bundle",
     "BundleError",

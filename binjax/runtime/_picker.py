@@ -5,18 +5,11 @@ import time
 
 import numpy as np
 
+from ..base import tool_pose
 from ..errors import InputError
 from ._bundle import Bundle
 from ._camera_np import unproject_to_depth_np
 from ._pipelines import get_pipeline
-
-# tool frame at the pick: z points down into the bin (base -z), x along the blob's major axis
-_DOWN = np.diag([1.0, -1.0, -1.0])
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def check_envelope(
@@ -110,9 +103,7 @@ class Picker:
         axis = Pb[2] - Pb[1]
         yaw = math.atan2(axis[1], axis[0])
         yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2  # the blob axis has no direction
-        T = np.eye(4)
-        T[:3, :3] = _rz(yaw) @ _DOWN
-        T[:3, 3] = Pb[0]
+        T = tool_pose(Pb[0], yaw)
         out.update(T_base_tool=T.tolist(), p_base_m=Pb[0].tolist(), yaw_rad=yaw)
         s = self.bundle.safety
         why = check_envelope(

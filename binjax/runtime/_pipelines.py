@@ -14,6 +14,8 @@ Kinds:
   ``{"threshold": "otsu" | 0..255, "min_area_px": int}``.
 """
 
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 
@@ -44,28 +46,98 @@ def _largest_blob(img: np.ndarray, threshold, min_area: int):
     return cents[k].astype(np.float64), int(areas[k - 1]), int(keep.size), float(angle)
 
 
+# The degenerate-case rule of binjax.stereo (its module docstring), repeated here because the
+# runtime imports no JAX; tests/test_stereo.py checks that the two agree.
+STATUS_PARALLEL = 1
+STATUS_BEHIND = 2
+STATUS_NONFINITE = 4
+MIN_ANGLE_RAD = 1e-5
+
+
+class MidpointNP(NamedTuple):
+    """``triangulate_midpoint``'s result (numpy float64), as ``binjax.stereo.Triangulation``.
+
+    Fields:
+        p_cam0: (3,) point in camera 0's frame (m); finite even when ``ok`` is False.
+        ok: True when ``status == 0``.
+        status: bit flags ``STATUS_PARALLEL | STATUS_BEHIND | STATUS_NONFINITE``.
+        gap_m: closest distance between the two rays (m).
+        angle_rad: angle between the two rays, in [0, pi].
+    """
+
+    p_cam0: np.ndarray
+    ok: bool
+    status: int
+    gap_m: float
+    angle_rad: float
+
+
 def triangulate_midpoint(
-    cam0: CameraNP, cam1: CameraNP, q0: np.ndarray, q1: np.ndarray
-) -> np.ndarray:
+    cam0: CameraNP,
+    cam1: CameraNP,
+    q0: np.ndarray,
+    q1: np.ndarray,
+    *,
+    min_angle_rad: float = MIN_ANGLE_RAD,
+) -> MidpointNP:
     """Midpoint triangulation of one pixel pair through a rig, in camera 0's frame.
+
+    The numpy twin of ``binjax.stereo.triangulate_midpoint``, with the same degenerate-case
+    rule: rays within ``min_angle_rad`` of (anti-)parallel set ``STATUS_PARALLEL`` (the
+    midpoint is then computed with ``sin(angle)^2`` clamped to ``sin(min_angle_rad)^2``); a
+    point with z <= 0 in either camera, or a ray with z <= 0, sets ``STATUS_BEHIND``; a
+    non-finite result sets ``STATUS_NONFINITE`` and is replaced by zeros. The point is
+    always finite; check ``ok`` before using it.
 
     Args:
         cam0: camera 0 (the reference).
-        cam1: camera 1, ``rt_cam_ref`` = rt_cam1_cam0 (rad, m).
+        cam1: camera 1; the pose is ``rt_cam1_cam0 = cam1.rt_cam_ref o cam0.rt_cam_ref^-1``
+            (``cam1.rt_cam_ref`` itself for a rig, where camera 0 holds zeros).
         q0: (2,) pixel in camera 0; q1: (2,) pixel in camera 1.
+        min_angle_rad: the parallel-ray threshold (rad).
 
     Returns:
-        (3,) float64 point ``p_cam0`` (m).
+        ``MidpointNP`` with ``p_cam0`` (3,) float64 (m).
     """
+    q0 = np.asarray(q0, dtype=np.float64).reshape(2)
+    q1 = np.asarray(q1, dtype=np.float64).reshape(2)
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(q1))):
+        return MidpointNP(np.zeros(3), False, STATUS_NONFINITE, 0.0, 0.0)
     v0 = unproject_to_depth_np(cam0, q0, 1.0)[0]
     v1c = unproject_to_depth_np(cam1, q1, 1.0)[0]
-    R10 = cv2.Rodrigues(cam1.rt_cam_ref[:3].reshape(3, 1))[0]
-    t10 = cam1.rt_cam_ref[3:]
+    R0 = cv2.Rodrigues(np.asarray(cam0.rt_cam_ref[:3], np.float64).reshape(3, 1))[0]
+    R1 = cv2.Rodrigues(np.asarray(cam1.rt_cam_ref[:3], np.float64).reshape(3, 1))[0]
+    R10 = R1 @ R0.T
+    t10 = cam1.rt_cam_ref[3:] - R10 @ cam0.rt_cam_ref[3:]
     c1 = -R10.T @ t10  # camera-1 centre in cam0
-    v1 = R10.T @ v1c
-    A = np.column_stack([v0, -v1])
-    s, t = np.linalg.lstsq(A, c1, rcond=None)[0]
-    return 0.5 * (s * v0 + c1 + t * v1)
+    with np.errstate(all="ignore"):
+        u0 = v0 / np.linalg.norm(v0)
+        u1 = R10.T @ v1c
+        u1 = u1 / np.linalg.norm(u1)
+        n = np.cross(u0, u1)
+        nn = float(n @ n)
+        angle = float(np.arctan2(np.sqrt(nn), u0 @ u1))
+        floor = np.sin(min_angle_rad) ** 2
+        parallel = nn < floor
+        nn_safe = max(nn, floor)
+        s = np.cross(c1, u1) @ n / nn_safe
+        t = np.cross(c1, u0) @ n / nn_safe
+        p = 0.5 * (s * u0 + c1 + t * u1)
+        if parallel:
+            gap = float(np.linalg.norm(c1 - (c1 @ u0) * u0))
+        else:
+            gap = float(abs(c1 @ n) / np.sqrt(nn))
+        z1 = (R10 @ p + t10)[2]
+    status = STATUS_PARALLEL if parallel else 0
+    if p[2] <= 0 or z1 <= 0 or v0[2] <= 0 or v1c[2] <= 0:
+        status |= STATUS_BEHIND
+    if not (np.all(np.isfinite(p)) and np.isfinite(gap) and np.isfinite(angle)):
+        status |= STATUS_NONFINITE
+        p, gap, angle = np.zeros(3), 0.0, 0.0
+    return MidpointNP(p, status == 0, status, gap, angle)
+
+
+_WHY = {STATUS_PARALLEL: "rays parallel", STATUS_BEHIND: "point behind a camera"}
 
 
 def _blob_stereo(left, right, *, config, weights, cameras):
@@ -87,12 +159,24 @@ def _blob_stereo(left, right, *, config, weights, cameras):
             "angle_rad": None,
             "features": [],
         }
-    p = triangulate_midpoint(cameras[0], cameras[1], a[0], b[0])
+    tri = triangulate_midpoint(cameras[0], cameras[1], a[0], b[0])
+    if not tri.ok:
+        why = ", ".join(w for bit, w in _WHY.items() if tri.status & bit) or "non-finite"
+        return {
+            "found": False,
+            "reason": f"the two blob centroids do not triangulate ({why})",
+            "centroid_px": a[0].tolist(),
+            "z_m": None,
+            "blob_area_px": a[1],
+            "n_blobs": a[2],
+            "angle_rad": a[3],
+            "features": [],
+        }
     return {
         "found": True,
         "reason": None,
         "centroid_px": a[0].tolist(),
-        "z_m": float(p[2]),
+        "z_m": float(tri.p_cam0[2]),
         "blob_area_px": a[1],
         "n_blobs": a[2],
         "angle_rad": a[3],

@@ -16,6 +16,7 @@ import math
 import cv2
 import numpy as np
 
+from ..base import R_from_quat_wxyz, quat_wxyz_from_R
 from ..errors import InputError
 
 POSE_FORMATS = ("mm_zyz_deg", "m_quat_xyzw", "mm_quat_wxyz", "m_rotvec")
@@ -42,59 +43,6 @@ def _zyz_from_R(R: np.ndarray) -> tuple[float, float, float]:
     if R[2, 2] > 0:
         return math.atan2(R[1, 0], R[0, 0]), 0.0, 0.0
     return math.atan2(-R[1, 0], -R[0, 0]), math.pi, 0.0
-
-
-def _quat_wxyz_from_R(R: np.ndarray) -> np.ndarray:
-    # Shepperd's method: pick the largest of w, x, y, z to divide by
-    tr = np.trace(R)
-    cand = np.array([tr, R[0, 0], R[1, 1], R[2, 2]])
-    i = int(np.argmax(cand))
-    if i == 0:
-        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
-        q = [
-            w,
-            (R[2, 1] - R[1, 2]) / (4 * w),
-            (R[0, 2] - R[2, 0]) / (4 * w),
-            (R[1, 0] - R[0, 1]) / (4 * w),
-        ]
-    elif i == 1:
-        x = 0.5 * math.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 0.0))
-        q = [
-            (R[2, 1] - R[1, 2]) / (4 * x),
-            x,
-            (R[0, 1] + R[1, 0]) / (4 * x),
-            (R[0, 2] + R[2, 0]) / (4 * x),
-        ]
-    elif i == 2:
-        y = 0.5 * math.sqrt(max(1.0 - R[0, 0] + R[1, 1] - R[2, 2], 0.0))
-        q = [
-            (R[0, 2] - R[2, 0]) / (4 * y),
-            (R[0, 1] + R[1, 0]) / (4 * y),
-            y,
-            (R[1, 2] + R[2, 1]) / (4 * y),
-        ]
-    else:
-        z = 0.5 * math.sqrt(max(1.0 - R[0, 0] - R[1, 1] + R[2, 2], 0.0))
-        q = [
-            (R[1, 0] - R[0, 1]) / (4 * z),
-            (R[0, 2] + R[2, 0]) / (4 * z),
-            (R[1, 2] + R[2, 1]) / (4 * z),
-            z,
-        ]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
-def _R_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def check_pose_format(pose_format: str) -> str:
@@ -130,7 +78,7 @@ def pose_to_wire(T_base_tool: np.ndarray, pose_format: str) -> list[float]:
     R, t = T[:3, :3], T[:3, 3]
     if pose_format == "mm_zyz_deg":
         return [*(1000.0 * t).tolist(), *np.degrees(_zyz_from_R(R)).tolist()]
-    q = _quat_wxyz_from_R(R)
+    q = quat_wxyz_from_R(R)
     if pose_format == "m_rotvec":
         # from the quaternion: accurate up to angle pi, where cv2.Rodrigues loses digits
         s = float(np.linalg.norm(q[1:]))
@@ -164,10 +112,10 @@ def pose_from_wire(values, pose_format: str) -> np.ndarray:
         T[:3, :3] = cv2.Rodrigues(v[3:].reshape(3, 1))[0]
         T[:3, 3] = v[:3]
     elif pose_format == "m_quat_xyzw":
-        T[:3, :3] = _R_from_quat_wxyz(v[[6, 3, 4, 5]])
+        T[:3, :3] = R_from_quat_wxyz(v[[6, 3, 4, 5]])
         T[:3, 3] = v[:3]
     else:
-        T[:3, :3] = _R_from_quat_wxyz(v[3:])
+        T[:3, :3] = R_from_quat_wxyz(v[3:])
         T[:3, 3] = v[:3] / 1000.0
     return T
 

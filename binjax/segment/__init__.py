@@ -5,12 +5,11 @@ largest blob's centroid and axis, and smooth thresholds for joint fitting.
 Images are uint8 ``(H, W)`` gray arrays; thresholds are gray levels (float64), object pixels
 are ``gray > T``. Pixels follow ``docs/conventions.md`` (pixel (0, 0) is the centre of the
 top-left pixel, x right, y down). Every function works on one image / pair; batch with
-``jax.vmap``. The numpy + OpenCV twin for the runtime is ``binjax.runtime._hema_np``.
+``jax.vmap``. The numpy + OpenCV twin for the runtime is ``binjax.runtime`` (``hema_locate_np``).
 """
 
 from .. import _jax  # noqa: F401
 from ._blobs import Blob as Blob
-from ._blobs import centroid_to_base as centroid_to_base
 from ._blobs import connected_components as connected_components
 from ._blobs import largest_blob as largest_blob
 from ._blobs import to_full_resolution as to_full_resolution
@@ -28,6 +27,8 @@ from ._soft import soft_otsu_level as soft_otsu_level
 from ._threshold import atot_level as atot_level
 from ._threshold import atot_threshold as atot_threshold
 from ._threshold import binarise as binarise
+from ._threshold import check_pair as check_pair
+from ._threshold import combine_levels as combine_levels
 from ._threshold import histogram as histogram
 from ._threshold import otsu_from_counts as otsu_from_counts
 from ._threshold import otsu_level as otsu_level
@@ -35,7 +36,6 @@ from ._threshold import otsu_threshold as otsu_threshold
 
 __all__ = [
     "Blob",
-    "centroid_to_base",
     "connected_components",
     "largest_blob",
     "to_full_resolution",
@@ -53,6 +53,8 @@ __all__ = [
     "atot_level",
     "atot_threshold",
     "binarise",
+    "check_pair",
+    "combine_levels",
     "histogram",
     "otsu_from_counts",
     "otsu_level",

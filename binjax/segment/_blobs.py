@@ -5,7 +5,6 @@ import jax.numpy as jnp
 from jax import lax
 from jaxtyping import Array, Bool, Float, Int
 
-from ..camera import CameraModel, unproject
 from ..errors import InputError
 
 _ISOTROPIC = 1e-9  # relative (mu20 - mu02, 2 mu11) size below which the axis is undefined
@@ -154,35 +153,3 @@ def to_full_resolution(
     """
     s = jnp.array([full_size[0] / small_size[0], full_size[1] / small_size[1]], dtype=jnp.float64)
     return (jnp.asarray(q_small, jnp.float64) + 0.5) * s - 0.5
-
-
-def centroid_to_base(
-    q_px: Float[Array, "*b 2"],
-    z_m: Float[Array, "*b"],
-    camera: CameraModel,
-    T_base_cam: Float[Array, "4 4"],
-) -> Float[Array, "*b 3"]:
-    """The pick point in the robot base frame from a pixel and its depth.
-
-    The pixel is unprojected through the calibrated camera (``binjax.camera.unproject``,
-    distortion inverted), scaled to depth ``z_m`` along the camera's optical axis
-    (``p_cam = v * z / v_z``), then mapped by the hand-eye / rig transform:
-    ``p_base = R_base_cam p_cam + t_base_cam``.
-
-    Args:
-        q_px: (..., 2) pixel ``(x, y)`` in the camera's full-size image, pixel-centre
-            convention (e.g. ``to_full_resolution`` of a blob centroid).
-        z_m: (...) depth in metres along the camera's z axis (camera-0 depth of the top face).
-        camera: the camera that took the image (its own frame; ``rt_cam_ref`` is not used).
-        T_base_cam: (4, 4) transform mapping that camera's frame into the base frame
-            (eye-in-hand: ``T_base_flange @ T_flange_cam``).
-
-    Returns:
-        (..., 3) float64 ``p_base`` in metres. jit / vmap (over q and z).
-    """
-    T = jnp.asarray(T_base_cam, jnp.float64)
-    if T.shape != (4, 4):
-        raise InputError(f"T_base_cam must be a 4x4 transform, got shape {T.shape}")
-    v, _ = unproject(jnp.asarray(q_px, jnp.float64), camera.intrinsics, lensmodel=camera.lensmodel)
-    p_cam = v * (jnp.asarray(z_m, jnp.float64) / v[..., 2])[..., None]
-    return p_cam @ T[:3, :3].T + T[:3, 3]

@@ -17,6 +17,7 @@ models, with the exact feature pixels as truth.
 from .. import _jax  # noqa: F401
 from ._bin import bin_frames as bin_frames
 from ._capture import CalibCapture as CalibCapture
+from ._capture import capture_files as capture_files
 from ._capture import capture_truth as capture_truth
 from ._capture import feature_pixels as feature_pixels
 from ._capture import synth_calib_capture as synth_calib_capture
@@ -83,6 +84,7 @@ __all__ = [
     "Trajectory",
     "add_encoder_noise",
     "calibration_trajectory",
+    "capture_files",
     "capture_truth",
     "feature_pixels",
     "scara_fk",

@@ -33,14 +33,14 @@ def _T(T) -> list:
 
 
 def _light_json(name: str) -> dict:
-    from ._scene import LIGHT_PRESETS
+    from ..synth import LIGHT_PRESETS
 
     return {"preset": name, **{k: list(v) if isinstance(v, tuple) else v
                                for k, v in LIGHT_PRESETS[name].items()}}  # fmt: skip
 
 
 def _scene_objects(scene, mats=None) -> list[dict]:
-    from ._scene import top_face
+    from ..synth import top_face
 
     tf = np.asarray(top_face(scene))
     T = np.asarray(scene.T_base_obj)
@@ -126,11 +126,9 @@ def _write_rrd(path: str, log) -> None:
 def _synth_bin(args) -> int:
     import jax
 
-    from ..calib._from_images import prepare_outdir, write_outdir
-    from ._bin import bin_frames
-    from ._render import get_light, render_stereo
-    from ._rigs import rig as get_rig
-    from ._scene import bin_000, topmost
+    from ..synth import bin_000, bin_frames, get_light, render_stereo, topmost
+    from ..synth import rig as get_rig
+    from ._outdir import prepare_outdir, write_outdir
 
     _check_counts(args)
     if args.rig not in ("stereo70", "fixed800"):
@@ -147,7 +145,7 @@ def _synth_bin(args) -> int:
         pile["block_size_m"] = tuple((1e-3 * v, 1e-3 * v) for v in args.block_size)
     rig = get_rig(args.rig)
     if args.scale != 1.0:
-        from ._render import scale_rig
+        from ..synth import scale_rig
 
         rig = scale_rig(rig, args.scale)
     key = jax.random.key(args.seed)
@@ -169,7 +167,7 @@ def _synth_bin(args) -> int:
         "kind": "bin",
         "seed": args.seed,
         "rig": rig.name,
-        "robot": {"mount": rig.mount, "T_mount_cam0": _T(rig.T_mount_cam0)},
+        "robot": {"mount": rig.mount, f"T_{rig.mount}_cam0": _T(rig.T_mount_cam0)},
         "light": _light_json(args.light),
         "bin": {
             "T_base_bin": _T(b.T),
@@ -180,7 +178,7 @@ def _synth_bin(args) -> int:
         "face_codes": "0..5 = +x -x +y -y +z -z of the object frame",
         "frames": [],
     }
-    from ._render import camera_poses
+    from ..synth import camera_poses
 
     for i, (scene, T, _) in enumerate(frames_in):
         truth["frames"].append(
@@ -214,11 +212,9 @@ def _synth_bin(args) -> int:
 def _synth_conveyor(args) -> int:
     import jax
 
-    from ..calib._from_images import prepare_outdir, write_outdir
-    from ._conveyor import conveyor_run, frame_scene
-    from ._render import camera_poses, get_light, render_stereo
-    from ._rigs import rig as get_rig
-    from ._scene import belt_003
+    from ..synth import belt_003, camera_poses, conveyor_run, frame_scene, get_light, render_stereo
+    from ..synth import rig as get_rig
+    from ._outdir import prepare_outdir, write_outdir
 
     _check_counts(args)
     if not 0 <= args.reference < args.n:
@@ -246,7 +242,7 @@ def _synth_conveyor(args) -> int:
         "kind": "conveyor",
         "seed": args.seed,
         "rig": rig.name,
-        "robot": {"mount": rig.mount, "T_base_cam0": _T(rig.T_mount_cam0)},
+        "robot": {"mount": rig.mount, f"T_{rig.mount}_cam0": _T(rig.T_mount_cam0)},
         "light": _light_json(light),
         "belt": {"T_base_belt": _T(b.T), "size_m": list(b.inner_m[:2]), "direction": "+x"},
         "ids": "mask value k + 1 = sheet slot k; 0 = belt",
@@ -284,7 +280,7 @@ def _synth_conveyor(args) -> int:
 
 def add_synth_bin_parsers(synth_subparsers) -> None:
     """Add the ``bin`` and ``conveyor`` subcommands to ``binjax synth``'s subparsers."""
-    from ._scene import LIGHT_PRESETS
+    from ..synth import LIGHT_PRESETS
 
     def common(p, n):
         p.add_argument("--n", type=int, default=n, help=f"number of frames (default {n})")

@@ -40,11 +40,10 @@ def run_synth_calib(args: argparse.Namespace) -> int:
     """
     import jax
 
-    from ..calib._from_images import prepare_outdir, write_outdir
+    from ..synth import ROBOTS, EncoderNoise, capture_files, synth_calib_capture
+    from ..synth._targets3d import Light  # TODO one Light
     from ..targets import load_target
-    from ._capture import capture_files, synth_calib_capture
-    from ._robots import ROBOTS, EncoderNoise
-    from ._targets3d import Light
+    from ._outdir import prepare_outdir, write_outdir
 
     if args.n is None or args.n < 1:
         raise InputError(f"--n must be a positive number of views, got {args.n}")

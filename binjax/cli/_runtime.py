@@ -1,10 +1,10 @@
-"""``binjax export | pick | serve | robot-sim`` (argparse; the lead wires them into binjax/cli.py).
+"""``binjax export | pick | serve | robot-sim``.
 
-``pick``, ``serve`` and ``robot-sim`` import no JAX; ``export`` does.
+``pick``, ``serve`` and ``robot-sim`` import no JAX (``binjax.runtime``: numpy + OpenCV);
+``export`` does.
 """
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -34,22 +34,26 @@ def _export(args) -> int:
             "approach_height_m": args.approach_height,
             "max_age_s": args.max_age,
         }
-    out = export_from_run(args.from_dirs, args.out, overrides=overrides, force=args.force)
+    out = export_from_run(
+        args.from_dirs,
+        args.out,
+        overrides=overrides,
+        cameras_from=args.cameras,
+        force=args.force,
+    )
     print(f"wrote {out}")
     return 0
 
 
 def _picker(args):
-    from ._bundle import read_bundle
-    from ._picker import Picker
+    from ..runtime import Picker, read_bundle
 
     max_age = None if args.max_age is None else float(args.max_age)
     return Picker(read_bundle(args.bundle), max_age_s=max_age)
 
 
 def _pick(args) -> int:
-    from ._poses import check_pose_format, pose_to_wire
-    from ._source import read_gray
+    from ..runtime import check_pose_format, pose_to_wire, read_gray
 
     fmt = check_pose_format(args.pose_format)
     picker = _picker(args)
@@ -77,8 +81,7 @@ def _pick(args) -> int:
 
 
 def _serve(args) -> int:
-    from ._link import PickServer, PickService
-    from ._source import DirectorySource
+    from ..runtime import DirectorySource, PickServer, PickService
 
     picker = _picker(args)
     if picker.bundle.golden is not None:
@@ -97,7 +100,7 @@ def _serve(args) -> int:
 
 
 def _robot_sim(args) -> int:
-    from ._robot_sim import RobotSim, load_truth
+    from ..runtime import RobotSim, load_truth
 
     host, port = _hostport(args.connect)
     truth = load_truth(args.bin_from)
@@ -134,7 +137,7 @@ def add_runtime_parsers(subparsers) -> None:
     Args:
         subparsers: the object ``ArgumentParser.add_subparsers()`` returned.
     """
-    from ._poses import POSE_FORMATS
+    from ..runtime import POSE_FORMATS
 
     e = subparsers.add_parser("export", help="write an export bundle from run directories")
     e.add_argument(
@@ -145,6 +148,12 @@ def add_runtime_parsers(subparsers) -> None:
         help="a directory binjax reproduce / calibrate / handeye wrote (repeatable)",
     )
     e.add_argument("--out", required=True, help="bundle directory or FILE.zip")
+    e.add_argument(
+        "--cameras",
+        metavar="FOLDER",
+        help="the folder whose cameras the bundle ships (needed when two --from folders carry"
+        " cameras)",
+    )
     e.add_argument("--pipeline", help="pipeline kind when no --from gives one (e.g. blob_stereo)")
     e.add_argument("--config", help="the pipeline config as a JSON object")
     e.add_argument("--view-pose", help="JSON file: the 4x4 T_base_flange at capture (m)")
@@ -175,7 +184,7 @@ def add_runtime_parsers(subparsers) -> None:
     p.add_argument("--pose-format", default="mm_zyz_deg", choices=POSE_FORMATS)
     p.add_argument("--capture-time", type=float, help="s since the epoch (default: file mtime)")
     p.add_argument("--send", metavar="HOST:PORT", help="also send it as one PICK line")
-    p.set_defaults(func=_pick)
+    p.set_defaults(func=_pick, uses_jax=False)
 
     s = subparsers.add_parser("serve", help="serve picks to a robot that connects (TCP)")
     common(s)
@@ -188,7 +197,7 @@ def add_runtime_parsers(subparsers) -> None:
         "--replay", action="store_true", help="recorded images: capture time = when a pair is read"
     )
     s.add_argument("--idle-timeout", type=float, default=30.0, help="s (default 30)")
-    s.set_defaults(func=_serve)
+    s.set_defaults(func=_serve, uses_jax=False)
 
     r = subparsers.add_parser("robot-sim", help="a simulated robot client on the link")
     r.add_argument("--connect", required=True, metavar="HOST:PORT")
@@ -212,26 +221,4 @@ def add_runtime_parsers(subparsers) -> None:
     )
     r.add_argument("--every", type=int, default=3, help="misbehave every N-th request")
     r.add_argument("--log", help="write every pick and its check as JSON here")
-    r.set_defaults(func=_robot_sim)
-
-
-def _main(argv=None) -> int:
-    """Stand-alone entry (tests, until binjax/cli.py wires the subcommands)."""
-    import argparse
-
-    from ..errors import BinjaxError
-
-    ap = argparse.ArgumentParser(prog="binjax")
-    add_runtime_parsers(ap.add_subparsers(dest="command", required=True))
-    args = ap.parse_args(argv)
-    if getattr(args, "max_age", None) == "inf":
-        args.max_age = math.inf
-    try:
-        return args.func(args)
-    except BinjaxError as e:
-        print(f"binjax: error: {e}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(_main())
+    r.set_defaults(func=_robot_sim, uses_jax=False)
