@@ -9,11 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
+from binjax.cli import main as _main
 from binjax.export import export_from_run, write_bundle
 from binjax.export._demo import demo_setup
 from binjax.io import write_cameramodel
 from binjax.runtime import BundleError, read_bundle, sha256_hex
-from binjax.cli import main as _main
 
 
 @pytest.fixture(scope="module")
@@ -247,3 +247,46 @@ def test_export_from_calibrate_and_handeye_dirs(tmp_path, setup, capsys):
     assert not (tmp_path / "c").exists()
     with pytest.raises(Exception, match="holds no export.json"):
         export_from_run([tmp_path], tmp_path / "d")
+
+
+def test_two_camera_sources_are_refused_unless_cameras_names_one(tmp_path, setup, capsys):
+    """A user's calibration and a second folder with other cameras: refused with one line
+    naming both, nothing written; ``--cameras`` picks the one shipped."""
+    import dataclasses
+
+    dirs = {}
+    for name, scale in (("cal", 1.0), ("rep", 1.01)):
+        d = tmp_path / name
+        d.mkdir()
+        for k, cam in enumerate(setup["cameras"]):
+            intr = np.asarray(cam.intrinsics).copy()
+            intr[:2] *= scale
+            write_cameramodel(
+                d / f"camera-{k}.cameramodel", dataclasses.replace(cam, intrinsics=intr)
+            )
+        dirs[name] = d
+    he = tmp_path / "he"
+    he.mkdir()
+    (he / "report.json").write_text(
+        json.dumps({"mode": "eye-in-hand", "T_flange_cam0": setup["T_flange_cam0"].tolist()})
+    )
+    (tmp_path / "view.json").write_text(json.dumps(setup["T_base_flange"].tolist()))
+    s = setup["safety"]
+    args = ["export", "--from", str(dirs["cal"]), "--from", str(dirs["rep"]), "--from", str(he)]
+    opts = ["--pipeline", "blob_stereo", "--view-pose", str(tmp_path / "view.json"), "--box",
+            *map(str, s["box_min_m"] + s["box_max_m"])]  # fmt: skip
+    rc = _main([*args, "--out", str(tmp_path / "refused"), *opts])
+    err = capsys.readouterr().err
+    assert rc == 2
+    line = [ln for ln in err.splitlines() if ln.startswith("binjax: error:")]
+    assert len(line) == 1 and str(dirs["cal"]) in line[0] and str(dirs["rep"]) in line[0]
+    assert "--cameras" in line[0]
+    assert not (tmp_path / "refused").exists()
+    rc = _main([*args, "--cameras", str(dirs["rep"]), "--out", str(tmp_path / "b"), *opts])
+    assert rc == 0, capsys.readouterr().err
+    b = read_bundle(tmp_path / "b")
+    want = np.asarray(setup["cameras"][0].intrinsics)[:2] * 1.01
+    np.testing.assert_allclose(np.asarray(b.cameras[0].intrinsics)[:2], want, rtol=1e-12)
+    rc = _main([*args, "--cameras", str(he), "--out", str(tmp_path / "c"), *opts])
+    assert rc == 2 and "holds no cameras" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

@@ -316,7 +316,8 @@ def export_from_run(
       - ``export.json`` (written by an experiment, e.g. hema-cobra): the whole bundle spec,
         see ``docs/bundle.md``; files it names are relative to that directory;
       - ``camera-K.cameramodel`` (``binjax calibrate``): the cameras;
-      - ``report.json`` with ``T_flange_cam`` / ``T_base_cam`` (``binjax handeye``): the
+      - ``report.json`` with ``T_flange_cam0`` / ``T_base_cam0`` (``binjax handeye``; the
+        older keys ``T_flange_cam`` / ``T_base_cam`` are read too): the
         hand-eye transform (camera 0).
 
     Args:
@@ -364,13 +365,17 @@ def export_from_run(
         cams = sorted(d.glob("camera-*.cameramodel"))
         rep = d / "report.json"
         hand = json.loads(rep.read_text()) if rep.is_file() else {}
-        if "T_flange_cam" in hand or "T_base_cam" in hand:
+        # binjax handeye writes T_flange_cam0 / T_base_cam0; older reports wrote
+        # T_flange_cam / T_base_cam, still read
+        flange = hand.get("T_flange_cam0", hand.get("T_flange_cam"))
+        fixed = hand.get("T_base_cam0", hand.get("T_base_cam"))
+        if flange is not None or fixed is not None:
             found = True
-            if "T_flange_cam" in hand:
-                spec["transforms"]["T_flange_cam0"] = hand["T_flange_cam"]
+            if flange is not None:
+                spec["transforms"]["T_flange_cam0"] = flange
                 spec.setdefault("mount", "flange")
             else:
-                spec["transforms"]["T_base_cam0"] = hand["T_base_cam"]
+                spec["transforms"]["T_base_cam0"] = fixed
                 spec.setdefault("mount", "base")
         if cams:
             found = True
