@@ -11,6 +11,7 @@ import inspect
 import pytest
 
 SUBPACKAGES = [
+    "binjax.base",
     "binjax.lie",
     "binjax.camera",
     "binjax.io",
@@ -22,6 +23,8 @@ SUBPACKAGES = [
     "binjax.viz",
     "binjax.segment",
     "binjax.depth",
+    "binjax.pick",
+    "binjax.stereo",
     "binjax.runtime",
     "binjax.export",
 ]

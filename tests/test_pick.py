@@ -68,8 +68,8 @@ def test_pick_pose_matches_its_numpy_twin(seed):
     p = rng.uniform(-1, 1, 3)
     yaw = float(rng.uniform(-np.pi, np.pi))
     n = rng.normal(size=3) + [0, 0, 2.0]
-    T = np.asarray(jax.jit(pick_pose)(p, yaw, n))
-    np.testing.assert_allclose(T, base.tool_pose(p, yaw, n), atol=1e-12)
+    T = np.asarray(jax.jit(pick_pose)(p, yaw, normal_base=n))
+    np.testing.assert_allclose(T, base.tool_pose(p, yaw, normal_base=n), atol=1e-12)
     R = T[:3, :3]
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
     assert np.linalg.det(R) == pytest.approx(1.0)
@@ -82,7 +82,7 @@ def test_pick_pose_straight_down_is_rz_yaw_flip():
     T = np.asarray(pick_pose(jnp.zeros(3), yaw))
     np.testing.assert_allclose(T[:3, :3], Rz @ np.diag([1.0, -1.0, -1.0]), atol=1e-15)
     # a normal along the yaw direction's degenerate case still gives a rotation
-    T2 = base.tool_pose(np.zeros(3), 0.0, [1.0, 0.0, 0.0])
+    T2 = base.tool_pose(np.zeros(3), 0.0, normal_base=[1.0, 0.0, 0.0])
     np.testing.assert_allclose(T2[:3, :3].T @ T2[:3, :3], np.eye(3), atol=1e-12)
 
 

@@ -32,3 +32,16 @@ def invert_rt(rt_a_b: Float[Array, " 6"]) -> Float[Array, " 6"]:
     """``rt_b_a`` from ``rt_a_b``."""
     r = -rt_a_b[:3]
     return jnp.concatenate([r, -rotate_point_r(r, rt_a_b[3:])])
+
+
+def invert_T(T_a_b: Float[Array, "4 4"]) -> Float[Array, "4 4"]:
+    """``T_b_a`` from a rigid ``T_a_b`` (4, 4): ``[R^T, -R^T t]`` (no general inversion)."""
+    R, t = T_a_b[:3, :3], T_a_b[:3, 3]
+    top = jnp.concatenate([R.T, (-R.T @ t)[:, None]], axis=1)
+    bottom = jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype=top.dtype)
+    return jnp.concatenate([top, bottom], axis=0)
+
+
+def transform_points(T_a_b: Float[Array, "4 4"], p_b: Float[Array, "*n 3"]) -> Float[Array, "*n 3"]:
+    """``p_a = R_a_b p_b + t_a_b`` for points of any leading shape (m)."""
+    return p_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]

@@ -78,6 +78,7 @@ def point_from_pixel_plane(
 def pick_pose(
     p_base: Float[Array, " 3"],
     yaw_rad: Float[Array, ""],
+    *,
     normal_base: Float[Array, " 3"] | None = None,
 ) -> Float[Array, "4 4"]:
     """The pick pose ``T_base_tool`` (4, 4): tool z against the surface normal, x at ``yaw``.
