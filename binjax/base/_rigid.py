@@ -13,18 +13,20 @@ import numpy as np
 
 
 def T_from_Rt(R, t) -> np.ndarray:
-    """(4, 4) float64 transform from a (3, 3) rotation and a (3,) translation (m)."""
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(R, np.float64)
-    T[:3, 3] = np.asarray(t, np.float64).reshape(3)
+    """(..., 4, 4) float64 transforms from (..., 3, 3) rotations and (..., 3) translations (m)."""
+    R, t = np.asarray(R, np.float64), np.asarray(t, np.float64)
+    T = np.zeros(np.broadcast_shapes(R.shape[:-2], t.shape[:-1]) + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = t
+    T[..., 3, 3] = 1.0
     return T
 
 
 def invert_T(T) -> np.ndarray:
-    """``T_b_a`` from ``T_a_b``: (4, 4) float64, the rigid inverse (no general inversion)."""
+    """``T_b_a`` from ``T_a_b``: (..., 4, 4) float64, the rigid inverse ``[R^T, -R^T t]``."""
     T = np.asarray(T, np.float64)
-    R, t = T[:3, :3], T[:3, 3]
-    return T_from_Rt(R.T, -R.T @ t)
+    R = np.swapaxes(T[..., :3, :3], -1, -2)
+    return T_from_Rt(R, -np.einsum("...ij,...j->...i", R, T[..., :3, 3]))
 
 
 def transform_points(T_a_b, p_b) -> np.ndarray:

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from .. import __version__
+from ..base import T_from_rt
 from ..errors import InputError
 from ..runtime import MANIFEST, SCHEMA_VERSION, read_bundle, sha256_hex, validate_manifest
 
@@ -24,14 +25,6 @@ def _rigid(T, name: str) -> list:
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
         raise InputError(f"{name} must be a finite 4x4 transform, got shape {T.shape}")
     return T.tolist()
-
-
-def _T_from_rt(rt) -> np.ndarray:
-    rt = np.asarray(rt, dtype=np.float64)
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(rt[:3].reshape(3, 1))[0]
-    T[:3, 3] = rt[3:]
-    return T
 
 
 def _png(img: np.ndarray, name: str) -> bytes:
@@ -162,7 +155,7 @@ def write_bundle(
     elif "T_base_cam0" not in tr:
         raise InputError("a fixed-camera bundle needs transforms['T_base_cam0']")
     if len(cameras) > 1:
-        tr["T_cam1_cam0"] = _T_from_rt(np.asarray(cameras[1].rt_cam_ref)).tolist()
+        tr["T_cam1_cam0"] = T_from_rt(np.asarray(cameras[1].rt_cam_ref)).tolist()
     files: dict[str, bytes] = {}
     entries = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -24,6 +24,7 @@ import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from .. import _jax  # noqa: F401
+from ..base import T_from_Rt, invert_T
 from ..camera import project
 from ..errors import InputError
 from ..lie import T_from_rt
@@ -75,19 +76,6 @@ def _Rz(a):
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(c), np.ones_like(c)
     return np.moveaxis(np.array([[c, -s, z], [s, c, z], [z, z, o]]), (0, 1), (-2, -1))
-
-
-def _T(R, t):
-    T = np.zeros(np.broadcast_shapes(R.shape[:-2], t.shape[:-1]) + (4, 4))
-    T[..., :3, :3] = R
-    T[..., :3, 3] = t
-    T[..., 3, 3] = 1.0
-    return T
-
-
-def _inv(T):
-    R = np.swapaxes(T[..., :3, :3], -1, -2)
-    return _T(R, -np.einsum("...ij,...j->...i", R, T[..., :3, 3]))
 
 
 def scara_fk(joints: Float[Array, "*batch 4"]) -> Float[Array, "*batch 4 4"]:
@@ -247,13 +235,13 @@ def _anchor(rig: Rig, robot: str, target: Target, centre: np.ndarray) -> np.ndar
     if rig.mount == "flange":
         # On the table at the bin origin, printed side up (target z into the board = base -z).
         R = wedge @ np.diag([1.0, -1.0, -1.0])
-        return _T(R, BIN_ORIGIN_BASE - R @ centre)
+        return T_from_Rt(R, BIN_ORIGIN_BASE - R @ centre)
     if robot == "arm6":
         # On the flange plate, printed side out (target z = -flange z), 1 cm out.
         R = np.diag([1.0, -1.0, -1.0])
-        return _T(R, np.array([0.0, 0.0, 0.01]) - R @ centre)
+        return T_from_Rt(R, np.array([0.0, 0.0, 0.01]) - R @ centre)
     # SCARA: on a wedge bracket beside and below the flange, printed side up.
-    return _T(wedge, np.array([0.12, 0.0, 0.05]) - wedge @ centre)
+    return T_from_Rt(wedge, np.array([0.12, 0.0, 0.05]) - wedge @ centre)
 
 
 def calibration_trajectory(
@@ -311,7 +299,7 @@ def calibration_trajectory(
             R = _view_rotations(u[:, :3], t)
         else:
             R = _scara_rotations(u[:, 2], rig, anchor, eih, T_mc)
-        T_ct = _T(R, p_c - R @ centre)
+        T_ct = T_from_Rt(R, p_c - R @ centre)
         ok = _visible(rig, T_ct, pts)
         if robot == "arm6":  # total tilt (not just each axis) within the limit
             ok &= np.hypot(u[:, 0], u[:, 1]) <= 1.0
@@ -339,8 +327,8 @@ def calibration_trajectory(
 
 def _flange(T_ct, anchor, eih, T_mc):
     if eih:  # T_base_flange = T_base_target inv(T_cam0_target) inv(T_flange_cam0)
-        return anchor @ _inv(T_ct) @ _inv(T_mc)
-    return T_mc @ T_ct @ _inv(anchor)  # T_base_cam0 T_cam0_target inv(T_flange_target)
+        return anchor @ invert_T(T_ct) @ invert_T(T_mc)
+    return T_mc @ T_ct @ invert_T(anchor)  # T_base_cam0 T_cam0_target inv(T_flange_target)
 
 
 def _scara_rotations(u_yaw, rig, anchor, eih, T_mc):
