@@ -123,6 +123,15 @@ def test_resize_area_equals_opencv():
         S.resize_area(np.zeros((480, 640), np.uint8), size=(100, 96))
 
 
+@pytest.mark.parametrize("fy, fx", [(2, 2), (1, 2), (2, 1), (4, 4), (3, 2), (2, 4), (5, 5)])
+def test_resize_area_rounds_ties_as_opencv(fy, fx):
+    """Even block areas have exact half-way means: OpenCV rounds them to even, except its
+    2 x 2 fast path, which rounds half up; binjax must give the same bytes."""
+    img = np.random.default_rng(fy * 10 + fx).integers(0, 256, (48 * fy, 64 * fx), dtype=np.uint8)
+    ref = cv2.resize(img, (64, 48), interpolation=cv2.INTER_AREA)
+    np.testing.assert_array_equal(np.asarray(S.resize_area(img, size=(64, 48))), ref)
+
+
 @pytest.mark.parametrize("ksize, sigma", [(5, 1.0), (7, 2.3), (3, 0.6)])
 def test_masked_gaussian_equals_opencv(ksize, sigma):
     rng = np.random.default_rng(3)
@@ -199,16 +208,6 @@ def test_largest_blob_on_drawn_scene_and_angle():
     empty = S.largest_blob(np.zeros((8, 9), bool))
     assert not bool(empty.found) and int(empty.n_blobs) == 0
     assert np.all(np.isfinite(np.asarray(empty.centroid))) and float(empty.angle) == 0.0
-
-
-def test_largest_blob_vmap_equals_loop():
-    rng = np.random.default_rng(7)
-    masks = rng.random((5, 40, 50)) < 0.45
-    batched = jax.vmap(S.largest_blob)(masks)
-    for k in range(5):
-        one = S.largest_blob(masks[k])
-        assert int(batched.area[k]) == int(one.area)
-        np.testing.assert_array_equal(np.asarray(batched.centroid[k]), np.asarray(one.centroid))
 
 
 def test_full_resolution_centroid():

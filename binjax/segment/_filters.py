@@ -30,8 +30,9 @@ def resize_area(img: Array, *, size: tuple[int, int] = (128, 96)) -> Array:
         size: output ``(width, height)`` (OpenCV's order), default the papers' 128 x 96.
 
     Returns:
-        (height, width): uint8 rounded to nearest (OpenCV's rounding; a block mean of integers
-        is never exactly half-way for odd block areas) for uint8 input, else float64 means.
+        (height, width): for uint8 input the uint8 means rounded as OpenCV rounds them
+        (nearest, ties to even; ties half up for a 2 x 2 block, OpenCV's fast path; odd
+        block areas such as the papers' 5 x 5 have no ties), else float64 means.
         jit / vmap.
     """
     if getattr(img, "ndim", 0) != 2:
@@ -41,7 +42,12 @@ def resize_area(img: Array, *, size: tuple[int, int] = (128, 96)) -> Array:
     if np.dtype(img.dtype) == np.uint8:
         block = img.astype(jnp.int32).reshape(out_h, fy, out_w, fx).sum(axis=(1, 3))
         area = fy * fx
-        return ((2 * block + area) // (2 * area)).astype(jnp.uint8)
+        if (fy, fx) == (2, 2):  # OpenCV's 2 x 2 fast path rounds half up: (sum + 2) >> 2
+            return ((block + 2) // 4).astype(jnp.uint8)
+        # otherwise saturate_cast(sum * (1 / area)): nearest, ties to even (cvRound)
+        q, r = block // area, block % area
+        up = (2 * r > area) | ((2 * r == area) & (q % 2 == 1))
+        return (q + up).astype(jnp.uint8)
     block = img.astype(jnp.float64).reshape(out_h, fy, out_w, fx).sum(axis=(1, 3))
     return block * (1.0 / (fy * fx))
 
