@@ -13,12 +13,12 @@ from binjax.calib import (
     Observations,
     calibrate,
     chessboard_points,
+    detect_views,
     reprojection_errors,
     seed_rig,
     solve,
     synthetic_capture,
 )
-from binjax.calib import detect_views
 from binjax.errors import InputError
 from binjax.experiments.calibration import opencv_stereo
 from binjax.targets import load_target

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from binjax.camera import project, unproject
+from binjax.cli import main as _main
 from binjax.errors import InputError
 from binjax.export import reference_pick, write_bundle
 from binjax.export._demo import demo_setup, draw_pair
@@ -25,7 +26,6 @@ from binjax.runtime import (
     unproject_to_depth_np,
 )
 from binjax.runtime._camera_np import CameraNP
-from binjax.cli import main as _main
 
 
 def _np_camera(cam) -> CameraNP:

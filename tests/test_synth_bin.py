@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from binjax.camera import CameraModel
+from binjax.cli._synth_bin import add_synth_bin_parsers
 from binjax.errors import InputError
 from binjax.synth import (
     Rig,
@@ -35,7 +36,6 @@ from binjax.synth import (
     view_pose,
     visible_top_face,
 )
-from binjax.cli._synth_bin import add_synth_bin_parsers
 
 N_PILES = 200
 

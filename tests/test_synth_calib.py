@@ -14,10 +14,10 @@ import pytest
 
 from binjax import cli
 from binjax.camera import CameraModel, project
+from binjax.cli._synth_calib import add_synth_calib_parser
 from binjax.detect import detect
 from binjax.errors import InputError
 from binjax.io import read_cameramodel
-from binjax.cli._synth_calib import add_synth_calib_parser
 from binjax.synth._capture import synth_calib_capture
 from binjax.synth._rigs import rig
 from binjax.synth._robots import calibration_trajectory
