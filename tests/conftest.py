@@ -20,3 +20,12 @@ def realdata() -> Path:
     if not path.is_dir():
         pytest.skip(f"real data not available: {path} does not exist")
     return path
+
+
+@pytest.fixture
+def strict_dtype_promotion():
+    """Run a test under ``jax_numpy_dtype_promotion="strict"``: no implicit int / float / bool
+    mixing anywhere in the code it calls. Modules opt in with
+    ``pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")``."""
+    with jax.numpy_dtype_promotion("strict"):
+        yield

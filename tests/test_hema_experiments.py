@@ -19,7 +19,7 @@ import scipy.stats
 from binjax.camera import project
 from binjax.depth import hema_config, hema_pipeline, init_mlp
 from binjax.errors import InputError
-from binjax.experiments import _hema, hema_cobra, hema_scara, write_report
+from binjax.experiments import hema, hema_cobra, hema_scara, write_report
 from binjax.lie import T_from_rt
 from binjax.synth import bin_000, make_scene, random_pile
 
@@ -30,7 +30,7 @@ REQUIRED = {
 
 
 def _world(scale=0.2, **kw):
-    return _hema.World(dataclasses.replace(hema_cobra.QUICK, image_scale=scale, **kw))
+    return hema.World(dataclasses.replace(hema_cobra.QUICK, image_scale=scale, **kw))
 
 
 def _box_scene(boxes):
@@ -59,7 +59,7 @@ def test_triangulate_z_recovers_a_known_point():
         q0 = np.asarray(project(jnp.asarray(p0), c0.intrinsics, lensmodel=c0.lensmodel))
         p1 = T10[:3, :3] @ p0 + T10[:3, 3]
         q1 = np.asarray(project(jnp.asarray(p1), c1.intrinsics, lensmodel=c1.lensmodel))
-        assert abs(_hema.triangulate_z(world, q0, q1) - p0[2]) < 1e-6
+        assert abs(hema.triangulate_z(world, q0, q1) - p0[2]) < 1e-6
 
 
 def test_judge_pick_against_analytic_boxes():
@@ -68,28 +68,34 @@ def test_judge_pick_against_analytic_boxes():
     scene = _box_scene([flat])
     T_bin = bin_000().T
     centre = T_bin[:3, :3] @ np.array([0.0, 0.0, 0.025]) + T_bin[:3, 3]  # top face centre
-    assert _hema.judge_pick(scene, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
-    out, k, dz = _hema.judge_pick(scene, centre + [0, 0, 0.003], cup_diameter_m=cup,
+    assert (
+        hema.judge_scene_pick(scene, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
+    )
+    out, k, dz = hema.judge_scene_pick(scene, centre + [0, 0, 0.003], cup_diameter_m=cup,
                                   z_tolerance_m=tol)  # fmt: skip
     assert (out, k) == ("z_error", 0) and abs(dz - 0.003) < 1e-9
     # 15 mm along the 40 mm side (yaw 0.3): the cup's rim (9 mm) hangs 5 mm over the edge
     edge = centre + 0.015 * np.array([-np.sin(0.3), np.cos(0.3), 0.0])
-    assert _hema.judge_pick(scene, edge, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    assert (
+        hema.judge_scene_pick(scene, edge, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    )
     inner = centre + 0.010 * np.array([-np.sin(0.3), np.cos(0.3), 0.0])  # rim 1 mm inside
-    assert _hema.judge_pick(scene, inner, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
+    assert hema.judge_scene_pick(scene, inner, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "picked"
     # a tilted box: its top-face height under the centre is the plane's, cos(tilt) scaled
     tilt = 0.2
     sc2 = _box_scene([((0.0, 0.0, 0.05), 0.0, (0.06, 0.04, 0.025), tilt)])
     c2 = T_bin[:3, 3] + [0.0, 0.0, 0.05 + 0.0125 / np.cos(tilt)]
-    out, k, dz = _hema.judge_pick(sc2, c2, cup_diameter_m=cup, z_tolerance_m=tol)
+    out, k, dz = hema.judge_scene_pick(sc2, c2, cup_diameter_m=cup, z_tolerance_m=tol)
     assert out == "picked" and abs(dz) < 1e-9
     # a second box lying over part of the first face: the cup meets two objects
     over = ((0.0, 0.015, 0.0375), 0.3, (0.06, 0.04, 0.025), 0.0)
     sc3 = _box_scene([flat, over])
-    assert _hema.judge_pick(sc3, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    assert (
+        hema.judge_scene_pick(sc3, centre, cup_diameter_m=cup, z_tolerance_m=tol)[0] == "off_face"
+    )
     # nothing under the cup
     miss = centre + [0.12, 0.0, 0.0]
-    assert _hema.judge_pick(scene, miss, cup_diameter_m=cup, z_tolerance_m=tol)[:2] == (
+    assert hema.judge_scene_pick(scene, miss, cup_diameter_m=cup, z_tolerance_m=tol)[:2] == (
         "off_face", -1,
     )  # fmt: skip
 
@@ -100,7 +106,7 @@ def test_frame_truth_z_is_the_top_face_depth():
     scene = _box_scene([((0.01, -0.01, 0.0125), 0.4, (0.06, 0.04, 0.025), 0.0)])
     h = 0.45
     frame = world.render(jax.random.key(0), scene, world.mount(h))
-    tr = _hema.frame_truth(world, scene, frame)
+    tr = hema.frame_truth(world, scene, frame)
     assert tr["k"] == 0 and abs(tr["z"] - (h - 0.025)) < 2e-5
 
 
@@ -109,8 +115,8 @@ def test_analysis_matches_the_library_pipeline():
     features, centroid and found flag exactly as ``binjax.depth.hema_pipeline``."""
     for cfg_mod in (hema_cobra, hema_scara):
         cfg = dataclasses.replace(cfg_mod.QUICK, image_scale=0.2)
-        world = _hema.World(cfg)
-        m = _hema.METHODS.index("ATOT-min" if cfg.combine == "min" else "ATOT-max")
+        world = hema.World(cfg)
+        m = hema.METHODS.index("ATOT-min" if cfg.combine == "min" else "ATOT-max")
         pcfg = hema_config({"preset": cfg.preset, "combine": cfg.combine})
         params = init_mlp(jax.random.key(0), n_hidden=5)
         for i in range(3):
@@ -129,9 +135,9 @@ def test_analysis_matches_the_library_pipeline():
 def test_intervals_match_scipy():
     for k, n in ((0, 12), (5, 12), (83, 100), (100, 100)):
         ref = scipy.stats.binomtest(k, n).proportion_ci(method="wilson")
-        np.testing.assert_allclose(_hema.wilson(k, n), (ref.low, ref.high), atol=1e-12)
+        np.testing.assert_allclose(hema.wilson(k, n), (ref.low, ref.high), atol=1e-12)
     x = np.random.default_rng(1).integers(0, 7, 100)
-    mean, lo, hi = _hema.mean_ci(x)
+    mean, lo, hi = hema.mean_ci(x)
     ref = scipy.stats.norm.interval(0.95, loc=x.mean(), scale=scipy.stats.sem(x))
     assert mean == x.mean()
     np.testing.assert_allclose((lo, hi), ref, rtol=1e-12)
@@ -142,8 +148,8 @@ def test_iou_and_object_at():
     b = np.zeros((4, 4), bool)
     a[:2, :2] = True
     b[:2, :] = True
-    assert _hema.iou(a, b) == 0.5 and _hema.iou(a, np.zeros_like(a)) == 0.0
-    assert _hema.iou(np.zeros_like(a), np.zeros_like(a)) == 0.0
+    assert hema.iou(a, b) == 0.5 and hema.iou(a, np.zeros_like(a)) == 0.0
+    assert hema.iou(np.zeros_like(a), np.zeros_like(a)) == 0.0
 
 
 @pytest.mark.parametrize(
@@ -169,33 +175,33 @@ def test_no_object_and_a_diverged_net_are_results_not_crashes():
     scene = random_pile(jax.random.key(0), n_objects=6)
     frame = world.render(jax.random.key(1), scene, world.mount(0.45))
     dark = frame._replace(images=jnp.zeros_like(frame.images))
-    assert _hema.locate(world, dark, z_source="truth")["status"] == "no_pick"
+    assert hema.locate(world, dark, z_source="truth")["status"] == "no_pick"
     # one bright square in both images: found; a net with NaN weights: bad_z, never NaN
     img = np.zeros(frame.images.shape, np.uint8)
     img[0, 30:60, 40:80] = 150
     img[1, 30:60, 22:62] = 150  # 18 px disparity: about 0.4 m at 128 x 96
     square = frame._replace(images=jnp.asarray(img))
     p = init_mlp(jax.random.key(0), n_hidden=5)
-    bad = _hema.NetResult(
+    bad = hema.NetResult(
         label="nan", n_hidden=5, tolerance=1e-3, params=type(p)(W1=p.W1 * np.nan, W2=p.W2),
         feature_scale=np.stack([np.zeros(10), np.ones(10)]), epochs=0, converged=False,
         sse=math.nan, sse_history=np.zeros(1), train_time_s=0.0, z_pred=np.zeros(1),
         z_true=np.zeros(1), scaled_err=np.zeros(1), success=np.zeros(1, bool),
         z_scale=(0.25, 0.5),
     )  # fmt: skip
-    loc = _hema.locate(world, square, z_source="net", net=bad)
+    loc = hema.locate(world, square, z_source="net", net=bad)
     assert loc["status"] == "bad_z" and loc["p_base"] is None
-    st = _hema.locate(world, square, z_source="stereo")
+    st = hema.locate(world, square, z_source="stereo")
     assert st["status"] == "ok" and 0.3 < st["z_m"] < 0.5
     flat = frame._replace(images=jnp.asarray(np.stack([img[0], img[0]])))  # zero disparity
-    assert _hema.locate(world, flat, z_source="stereo")["status"] == "bad_z"
+    assert hema.locate(world, flat, z_source="stereo")["status"] == "bad_z"
 
 
 def test_depth_data_is_deterministic_per_key():
     world = _world(depth_masks="truth")
-    a = _hema.render_dataset(jax.random.key(3), world, 2, desc="a")
-    b = _hema.render_dataset(jax.random.key(3), world, 2, desc="b")
-    c = _hema.render_dataset(jax.random.key(4), world, 2, desc="c")
+    a = hema.render_dataset(jax.random.key(3), world, 2, desc="a")
+    b = hema.render_dataset(jax.random.key(3), world, 2, desc="b")
+    c = hema.render_dataset(jax.random.key(4), world, 2, desc="c")
     for s, t in zip(a, b, strict=True):
         np.testing.assert_array_equal(s["features"], t["features"])
         assert s["z"] == t["z"]
@@ -217,7 +223,7 @@ def _check_quick(mod, tmp_path):
     picks = res.results["picks"]["net"]
     assert len(picks["picked_per_bin"]) == mod.QUICK.n_bins
     for a in picks["attempts"]:  # never a NaN pick
-        assert a["outcome"] in _hema.PICK_OUTCOMES
+        assert a["outcome"] in hema.PICK_OUTCOMES
         if "p_base" in a:
             assert np.all(np.isfinite(a["p_base"]))
     out = tmp_path / "rep"

@@ -19,6 +19,8 @@ from binjax.lie import (
     transform_point_rt,
 )
 
+pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")
+
 ATOL = 1e-14  # parity with OpenCV / mrcal (results are O(1))
 FD_STEP = 1e-6
 FD_ATOL = 1e-7  # central differences: O(h^2) truncation + O(eps / h) rounding, both << 1e-7

@@ -23,6 +23,8 @@ from binjax.camera import CameraModel, project, unproject
 from binjax.runtime import CameraNP
 from binjax.runtime import triangulate_midpoint as triangulate_midpoint_np
 
+pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")
+
 K = np.array([[800.0, 0.0, 321.0], [0.0, 805.0, 239.0], [0.0, 0.0, 1.0]])
 DIST = np.array([-0.2, 0.05, 1e-3, -5e-4, 0.01])
 INTR = np.r_[800.0, 805.0, 321.0, 239.0, DIST]

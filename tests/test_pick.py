@@ -15,6 +15,8 @@ from binjax.errors import InputError
 from binjax.lie import T_from_rt
 from binjax.pick import pick_pose, point_from_pixel_depth, point_from_pixel_plane
 
+pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")
+
 K = np.array([[800.0, 0, 321.0], [0, 805.0, 239.0], [0, 0, 1]])
 DIST = np.array([-0.2, 0.05, 1e-3, -5e-4, 0.01])
 CAM = CameraModel("opencv5", np.r_[800.0, 805.0, 321.0, 239.0, DIST], (640, 480))

@@ -15,8 +15,7 @@ import jax
 import numpy as np
 
 from ..depth import hema_locate, params_to_weights
-from ..synth._pile import random_pile
-from ..synth._scene import bin_000
+from ..synth import bin_000, random_pile
 
 APPROACH_HEIGHT_M = 0.10
 MAX_AGE_S = 1.0
@@ -60,8 +59,8 @@ def run_files(key, world, net, cfg) -> dict:
 
     Args:
         key: PRNG key of the golden pile and its sensor noise.
-        world: the experiment's ``_hema.World`` (rig, view pose, renderer).
-        net: the trained net (``_hema.NetResult``) the bundle carries.
+        world: the experiment's ``hema.World`` (rig, view pose, renderer).
+        net: the trained net (``hema.NetResult``) the bundle carries.
         cfg: the experiment's config.
     """
     config = pipeline_config(cfg, net)

@@ -7,12 +7,12 @@ wooden blocks, 43 for training, tested on all 53 (the paper's text); ATOT with
 5 hidden units and 0.01, is trained and reported beside it); triangulated z for comparison;
 and >= 100 random bins of 6 picked until a pick fails (paper: 5 of 6), with z from the
 net, from triangulation, the true depth, and with perfect segmentation (oracles). The
-readings the papers leave open are listed in ``binjax.experiments._hema``'s docstring.
+readings the papers leave open are listed in ``binjax.experiments.hema``'s docstring.
 """
 
 import dataclasses
 
-from ._hema import Claims, HemaSettings, PaperFigures, run_hema
+from .hema import Claims, HemaSettings, PaperFigures, run_hema
 
 NAME = "hema-cobra"
 

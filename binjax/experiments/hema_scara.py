@@ -3,12 +3,12 @@
 Same pipeline as paper 000 (``hema_cobra``) with paper 001's differences: the masked
 Gaussian regional filter, ``T = max(tam, tbn)``, singular values below 1 dropped, the 10-5-1
 net with training tolerance 0.001; 40 training images and 53 (new) test images; bins of 7
-blocks (paper: 6 of 7 picked, 85.7 %). Readings: ``binjax.experiments._hema``'s docstring.
+blocks (paper: 6 of 7 picked, 85.7 %). Readings: ``binjax.experiments.hema``'s docstring.
 """
 
 import dataclasses
 
-from ._hema import Claims, HemaSettings, PaperFigures, run_hema
+from .hema import Claims, HemaSettings, PaperFigures, run_hema
 
 NAME = "hema-scara"
 

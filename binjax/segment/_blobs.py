@@ -113,7 +113,8 @@ def largest_blob(mask: Bool[Array, "H W"]) -> Blob:
     area = jnp.zeros(n_pix + 1, jnp.int32).at[flat].add(1)[:n_pix]
     root = jnp.argmax(area).astype(jnp.int32)  # first maximum: lowest raster-order label
     found = n > 0
-    best = jnp.where(found, jnp.sum(roots & (jnp.arange(n_pix) <= root)), 0).astype(jnp.int32)
+    below = jnp.arange(n_pix, dtype=jnp.int32) <= root
+    best = jnp.where(found, jnp.sum(roots & below, dtype=jnp.int32), 0)
     sel = (lab == root) & found
     a = jnp.sum(sel).astype(jnp.int32)
     ys, xs = jnp.mgrid[0:h, 0:w]

@@ -1,5 +1,7 @@
-"""Pre-processing of papers 000 / 001: resize (640 x 480 -> 128 x 96) and the masked Gaussian."""
+"""Pre-processing of papers 000 / 001: resize (640 x 480 -> 128 x 96), the Gaussian blur and the
+masked Gaussian."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, UInt8
@@ -47,7 +49,7 @@ def resize_area(img: Array, *, size: tuple[int, int] = (128, 96)) -> Array:
         # otherwise saturate_cast(sum * (1 / area)): nearest, ties to even (cvRound)
         q, r = block // area, block % area
         up = (2 * r > area) | ((2 * r == area) & (q % 2 == 1))
-        return (q + up).astype(jnp.uint8)
+        return (q + up.astype(q.dtype)).astype(jnp.uint8)
     block = img.astype(jnp.float64).reshape(out_h, fy, out_w, fx).sum(axis=(1, 3))
     return block * (1.0 / (fy * fx))
 
@@ -68,28 +70,56 @@ def gaussian_kernel(ksize: int, sigma: float) -> np.ndarray:
     return taps * (1.0 / taps.sum())
 
 
-def gaussian_blur(img: Array, *, ksize: int = 5, sigma: float = 1.0) -> Float[Array, "H W"]:
-    """Separable Gaussian blur in float64, as ``cv2.GaussianBlur(img.astype(np.float64),
-    (ksize, ksize), sigma)`` (border ``BORDER_REFLECT_101``; rows filtered, then columns).
+_BORDERS = {"reflect101": "reflect", "replicate": "edge"}  # OpenCV's name -> jnp.pad's
+
+
+def gaussian_blur(
+    img: Array,
+    *,
+    ksize: int = 5,
+    sigma: float = 1.0,
+    border: str = "reflect101",
+    dtype=jnp.float64,
+) -> Float[Array, "H W *C"]:
+    """Separable Gaussian blur, as ``cv2.GaussianBlur(img.astype(np.float64), (ksize, ksize),
+    sigma)`` (rows filtered, then columns): binjax's one plain Gaussian blur (the synthetic
+    sensor blurs with it too).
 
     Args:
-        img: (H, W) image, any real dtype; H, W >= ksize // 2 + 1.
-        ksize: odd kernel size (px).
+        img: (H, W) or (H, W, C) image, any real dtype (each channel blurred on its own);
+            H, W >= ksize // 2 + 1 for ``reflect101``.
+        ksize: odd kernel size (px); the taps are ``gaussian_kernel(ksize, sigma)``.
         sigma: standard deviation (px), > 0.
+        border: ``"reflect101"`` (OpenCV's default ``BORDER_REFLECT_101``) or
+            ``"replicate"`` (``BORDER_REPLICATE``: the edge pixels repeated).
+        dtype: the dtype computed in and returned: float64 (default) or float32.
 
     Returns:
-        (H, W) float64. jit / vmap.
+        (H, W[, C]) in ``dtype``. jit / vmap.
     """
-    taps = gaussian_kernel(ksize, sigma)
+    if border not in _BORDERS:
+        raise InputError(
+            f"Gaussian filter: border must be one of {sorted(_BORDERS)}, got {border!r}"
+        )
+    taps = jnp.asarray(gaussian_kernel(ksize, sigma), dtype)
     r = ksize // 2
-    h, w = img.shape
-    if r >= h or r >= w:
+    h, w = img.shape[:2]
+    if border == "reflect101" and (r >= h or r >= w):
         raise InputError(f"Gaussian filter: image {w} x {h} is smaller than the kernel {ksize}")
-    x = img.astype(jnp.float64)
-    xp = jnp.pad(x, ((0, 0), (r, r)), mode="reflect")  # numpy 'reflect' == BORDER_REFLECT_101
-    rows = sum(float(taps[k]) * xp[:, k : k + w] for k in range(ksize))
-    yp = jnp.pad(rows, ((r, r), (0, 0)), mode="reflect")
-    return sum(float(taps[k]) * yp[k : k + h, :] for k in range(ksize))
+    x = img.astype(dtype)
+    pad = jnp.pad(x, ((r, r), (r, r)) + ((0, 0),) * (x.ndim - 2), mode=_BORDERS[border])
+
+    def plane(a):  # (H + 2r, W + 2r) -> (H, W): rows, then columns
+        rows = jax.vmap(lambda row: jnp.convolve(row, taps, mode="valid"))(a)
+        return jax.vmap(lambda col: jnp.convolve(col, taps, mode="valid"), in_axes=1, out_axes=1)(
+            rows
+        )
+
+    if x.ndim == 2:
+        return plane(pad)
+    flat = pad.reshape(*pad.shape[:2], -1)
+    out = jax.vmap(plane, in_axes=2, out_axes=2)(flat)
+    return out.reshape(h, w, *x.shape[2:])
 
 
 def masked_gaussian(

@@ -141,7 +141,7 @@ def otsu_from_counts(counts: Int[Array, " 256"]) -> Float[Array, ""]:
     """
     h = counts.astype(jnp.float64)
     g = jnp.arange(LEVELS, dtype=jnp.float64)
-    scale = 1.0 / jnp.sum(counts)
+    scale = 1.0 / jnp.sum(h)
     mu = _sequential_sum(g * h) * scale
 
     def step(carry, inp):

@@ -1,0 +1,136 @@
+"""The Hema experiments' pick runs: segment -> locate -> pick loops, and their statistics."""
+
+import math
+
+import jax
+import numpy as np
+from tqdm import tqdm
+
+from ...errors import InputError
+from ...synth import random_pile, remove_object, top_face, topmost
+from ._net import NetResult
+from ._settings import Z95, Z_SOURCES, paper_method
+from ._world import World, judge_scene_pick, pick_point, triangulate_z
+
+
+def locate(world: World, frame, *, z_source: str = "net", net: NetResult | None = None,
+           scene=None) -> dict:  # fmt: skip
+    """Segment -> locate on one frame: the paper's blob centroid and a z, the base-frame pick.
+
+    Args:
+        world: the World. frame: a rendered Frame.
+        z_source: "net" (the paper: the depth net on the blob's features), "stereo" (the
+            two centroids triangulated), "truth" (the render's depth at the centroid pixel:
+            an oracle isolating segmentation and x, y) or "perfect" (the true topmost
+            object's top-face pixels' centroid and depth: perfect segmentation and z, a check
+            of the pick loop itself).
+        net: the trained net (for "net"). scene: the Scene (for "perfect").
+
+    Returns:
+        {"status": "ok" | "no_pick" (no blob above the threshold) | "bad_z" (a non-finite or
+        non-positive z: never a NaN pick), "z_m", "q_left" (full-size px), "p_base" (3,) m}.
+    """
+    cfg = world.cfg
+    m = paper_method(cfg)
+    if z_source == "perfect":
+        return _locate_perfect(world, frame, scene)
+    a = world.analyse(frame)
+    if not a["found"][m]:
+        return {"status": "no_pick", "z_m": None, "q_left": None, "p_base": None}
+    q = a["c_left"][m]
+    if z_source == "net":
+        z = float(net.predict(a["features"][m][None])[0])
+    elif z_source == "stereo":
+        z = triangulate_z(world, q, a["c_right"][m])
+    elif z_source == "truth":
+        d = np.asarray(frame.depth[0])
+        y, x = np.clip(np.round(q[::-1]).astype(int), 0, np.array(d.shape) - 1)
+        z = float(d[y, x])
+    else:
+        raise InputError(f"z_source must be one of {Z_SOURCES}, got {z_source!r}")
+    if not math.isfinite(z) or z <= 0:
+        return {"status": "bad_z", "z_m": None, "q_left": q.tolist(), "p_base": None}
+    p = pick_point(world, q, z, frame.T_base_cam[0])
+    return {"status": "ok", "z_m": z, "q_left": q.tolist(), "p_base": p}
+
+
+def _locate_perfect(world, frame, scene) -> dict:
+    k = int(topmost(scene))
+    if k < 0:
+        return {"status": "no_pick", "z_m": None, "q_left": None, "p_base": None}
+    top = (np.asarray(frame.mask[0]) == k + 1) & (
+        np.asarray(frame.face[0]) == int(np.asarray(top_face(scene))[k])
+    )
+    if not top.any():
+        return {"status": "no_pick", "z_m": None, "q_left": None, "p_base": None}
+    ys, xs = np.nonzero(top)
+    q = np.array([xs.mean(), ys.mean()])
+    d = np.asarray(frame.depth[0])
+    z = float(d[int(round(q[1])), int(round(q[0]))])
+    if not math.isfinite(z):
+        return {"status": "bad_z", "z_m": None, "q_left": q.tolist(), "p_base": None}
+    p = pick_point(world, q, z, frame.T_base_cam[0])
+    return {"status": "ok", "z_m": z, "q_left": q.tolist(), "p_base": p}
+
+
+def pick_runs(key, world: World, *, z_source: str = "net", net: NetResult | None = None) -> dict:
+    """``cfg.n_bins`` bins of ``cfg.n_objects`` blocks: segment -> locate -> pick until the bin
+    is empty or a pick fails (or NO_PICK). The same bins for every ``z_source`` (same key).
+
+    Returns:
+        {"picked": (n_bins,) int objects picked per bin, "attempts": one record per pick}.
+    """
+    cfg = world.cfg
+    T_f = world.mount(cfg.pick_height_m)
+    picked = np.zeros(cfg.n_bins, int)
+    attempts = []
+    keys = jax.random.split(key, max(cfg.n_bins, 1))
+    for b in tqdm(range(cfg.n_bins), desc=f"pick runs (z: {z_source})", unit="bin", leave=False):
+        kp, kr = jax.random.split(keys[b])
+        scene = random_pile(kp, n_objects=cfg.n_objects, block_size_m=cfg.block_size_m)
+        for step in range(cfg.n_objects):
+            frame = world.render(jax.random.fold_in(kr, step), scene, T_f)
+            loc = locate(world, frame, z_source=z_source, net=net, scene=scene)
+            rec = dict(bin=b, step=step, topmost=int(topmost(scene)))
+            if loc["status"] != "ok":
+                attempts.append(rec | dict(outcome=loc["status"], k=-1, z_error_mm=None))
+                break
+            p = loc["p_base"]
+            outcome, k, dz = judge_scene_pick(scene, p, cup_diameter_m=cfg.cup_diameter_m,
+                                              z_tolerance_m=cfg.z_tolerance_m)  # fmt: skip
+            attempts.append(
+                rec
+                | dict(
+                    outcome=outcome,
+                    k=k,
+                    p_base=p.tolist(),
+                    z_error_mm=None if math.isnan(dz) else 1e3 * dz,
+                )
+            )
+            if outcome != "picked":
+                if cfg.stop_on_failure:
+                    break
+                continue
+            picked[b] += 1
+            scene = remove_object(scene, k)
+    return dict(picked=picked, attempts=attempts)
+
+
+def mean_ci(x: np.ndarray, *, z: float = Z95) -> tuple[float, float, float]:
+    """Mean and its normal-approximation 95 % interval (mean - z se, mean + z se)."""
+    x = np.asarray(x, float)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    se = x.std(ddof=1) / math.sqrt(x.size) if x.size > 1 else 0.0
+    return float(x.mean()), float(x.mean() - z * se), float(x.mean() + z * se)
+
+
+def wilson(k: int, n: int, *, z: float = Z95) -> tuple[float, float]:
+    """Wilson score 95 % interval of a rate k / n."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return c - h, c + h

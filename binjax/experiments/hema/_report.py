@@ -1,0 +1,139 @@
+"""The Hema experiments' markdown section (``binjax reproduce``'s report.md)."""
+
+import numpy as np
+
+from .._report import table_md
+from ._settings import METHODS, PICK_OUTCOMES
+
+
+def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test, nets, picks,
+             wall) -> str:  # fmt: skip
+    """One paper's report section: the segmentation table, the depth nets beside the paper,
+    triangulation, the pick runs, each followed by the claims it supports and whether they
+    hold (``claim_res`` of ``check_claims``; ``summary`` of ``_run.summarise``)."""
+    net = nets[0]
+    n_held, n_truth, tol_mm = summary.n_held, summary.n_truth, summary.tol_mm
+    e_net, st_ok, st_held = summary.e_net, summary.st_ok, summary.st_held
+
+    def claim_md(*names):
+        return " ".join(
+            f"Claim: {claim_res[n][1]}: **{'holds' if claim_res[n][0] else 'FAILS'}**."
+            for n in names
+            if n in claim_res
+        )
+
+    md = [f"## {paper.name}: {paper.title}\n"]
+    md.append(
+        f"Synthetic reproduction: eye-in-hand 70 mm stereo rig (`rig('stereo70')`,"
+        f" {world.size[0]} x {world.size[1]} px renders resized to 128 x 96), bins of"
+        f" {cfg.n_objects} wooden blocks ({_blocks_text(cfg)}), ATOT combine ="
+        f" {cfg.combine}, pipeline preset `{cfg.preset}`. Wall time {wall:.0f} s. Readings"
+        " the papers leave open: `binjax.experiments.hema`'s docstring.\n"
+    )
+    md.append("### Segmentation of the topmost object\n")
+    md.append(
+        f"{cfg.n_seg_scenes} random piles per light preset (the same piles under every light),"
+        f" camera 0 {1e3 * cfg.pick_height_m:.0f} mm above the floor: IoU of the largest blob"
+        " with the topmost object's visible region (128 x 96), and the rate at which the"
+        " blob's centroid lies on the topmost object (right object). The papers: ATOT segments"
+        " the topmost object better than Otsu, and fails under over-illumination and albedo"
+        " effects.\n"
+    )
+    md.append(table_md(_seg_rows(seg)) + "\n")
+    fails = [f"atot_fails_{li}" for li, _ in claims.atot_fails_under]
+    md.append(claim_md("atot_vs_otsu_min", "atot_vs_otsu_max", *fails) + "\n")
+    md.append("### Depth net (unified stereo imaging)\n")
+    src = "the true masks" if cfg.depth_masks == "truth" else "the paper's segmentation"
+    if n_truth and cfg.depth_masks != "truth":
+        src += f" ({n_truth} images fell back to the true masks: too few segmented correctly)"
+    test_txt = (f"the training images plus {n_held} new" if cfg.test_includes_train
+                else "all new")  # fmt: skip
+    md.append(
+        f"{len(train)} training images, {len(test)} test images ({test_txt}); camera 0"
+        f" {1e3 * cfg.flange_height_m[0]:.0f}-{1e3 * cfg.flange_height_m[1]:.0f} mm above the"
+        f" bin floor; true z {1e3 * min(s['z'] for s in test):.0f}-"
+        f"{1e3 * max(s['z'] for s in test):.0f} mm. Features from {src}. Testing tolerance:"
+        f" |y - t| <= {cfg.testing_tolerance:g} in the scaled output, i.e. |z error| <="
+        f" {tol_mm:.2f} mm.\n"
+    )
+    rows = []
+    for n in nets:
+        e = 1e3 * np.abs(n.z_pred - n.z_true)
+        eh = e[-n_held:] if n_held else e
+        rows.append({
+            "net": n.label, "success": f"{100 * n.success_rate:.2f} %",
+            "success (new images)": f"{100 * n.success[-n_held:].mean():.1f} %" if n_held else "-",
+            "mean / max abs z err mm": f"{e.mean():.2f} / {e.max():.2f}",
+            "new images: mean abs z err mm": round(float(eh.mean()), 2),
+            "epochs": n.epochs, "reached tolerance": n.converged, "SSE": f"{n.sse:.2e}",
+            "train time s": round(n.train_time_s, 2),
+        })  # fmt: skip
+    rows.append({"net": "paper", "success": f"{100 * paper.success_rate:.2f} %",
+                 "success (new images)": "-",
+                 "mean / max abs z err mm": f"~{paper.z_error_mm:g} / -" if paper.z_error_mm
+                 else "-", "new images: mean abs z err mm": "-", "epochs": paper.epochs,
+                 "reached tolerance": True, "SSE": "-",
+                 "train time s": paper.train_time_s})  # fmt: skip
+    md.append(table_md(rows) + "\n")
+    if not net.converged:
+        md.append(
+            f"The net did not reach the training tolerance {cfg.training_tolerance:g} in"
+            f" {cfg.max_epochs} epochs (SSE {net.sse:.2e}); it is evaluated and used as it"
+            " is.\n"
+        )
+    md.append(
+        "Training time is warm (compiled beforehand), one CPU process, float64; the papers'"
+        " times are MATLAB on a 2000s PC. "
+        + claim_md("depth_success", "depth_success_max", "heldout_error")
+        + "\n"
+    )
+    md.append(
+        f"Stereo comparison (the left and right blob centroids triangulated with the true rig):"
+        f" mean |z error| {summary.st_mean:.2f} mm, max {summary.st_max:.2f} mm, vs the net's"
+        f" {float(e_net.mean()):.2f} / {float(e_net.max()):.2f} mm on the whole test set"
+        f" ({int((~st_ok).sum())} not triangulated); on the {n_held} new images"
+        f" {st_held:.2f} mm vs the net's {summary.measured['net_mm']:.2f} mm. "
+        + claim_md("stereo_vs_net")
+        + "\n"
+    )
+    md.append("### Pick runs\n")
+    md.append(
+        f"{cfg.n_bins} random bins of {cfg.n_objects}; segment -> locate -> pick (the 18 mm"
+        f" cup's footprint on the chosen object's top face and |z error| <="
+        f" {1e3 * cfg.z_tolerance_m:g} mm); a failed pick or NO_PICK"
+        f" {'ends' if cfg.stop_on_failure else 'does not end'} the bin's run. The same bins"
+        " with z from the net (the paper), from triangulation, the true z at the centroid"
+        " (oracle z), and the true top face's centroid and z (perfect segmentation and z)."
+        f" Paper: {paper.picked} of {cfg.n_objects}.\n"
+    )
+    prow = []
+    for src, pk in picks.items():
+        ps = summary.pick_stats[src]
+        ends = [a["outcome"] for a in pk["attempts"] if a["outcome"] != "picked"]
+        row = {"z from": src, "mean picked": round(ps["mean"], 2),
+               "95 % CI": f"{ps['lo']:.2f}-{ps['hi']:.2f}",
+               f">= {paper.picked} picked": f"{ps['k_full']}/{ps['n']}"
+               f" ({100 * ps['wilson'][0]:.0f}-{100 * ps['wilson'][1]:.0f} %)"}  # fmt: skip
+        row |= {o: ends.count(o) for o in PICK_OUTCOMES[1:]}
+        row["emptied"] = int(np.sum(pk["picked"] == cfg.n_objects))
+        prow.append(row)
+    md.append(table_md(prow) + "\n")
+    md.append(claim_md("pick_net", "pick_truth", "pick_perfect") + "\n")
+    return "\n".join(md)
+
+
+def _seg_rows(seg) -> list[dict]:
+    rows = []
+    for light, r in seg.items():
+        for j, name in enumerate(METHODS):
+            rows.append({"light": light, "method": name,
+                         "mean IoU": round(float(r["iou"][:, j].mean()), 3),
+                         "right object": f"{100 * r['right'][:, j].mean():.0f} %"})  # fmt: skip
+    return rows
+
+
+def _blocks_text(cfg) -> str:
+    b = np.asarray(cfg.block_size_m) * 1e3
+    if np.all(b[:, 0] == b[:, 1]):
+        return f"identical {b[0, 0]:g} x {b[1, 0]:g} x {b[2, 0]:g} mm"
+    return " x ".join(f"{lo:g}-{hi:g}" for lo, hi in b) + " mm"

@@ -1,0 +1,239 @@
+"""Settings, constants, the papers' reported numbers and the claims of the Hema experiments."""
+
+import dataclasses
+import math
+
+from ...errors import InputError
+
+METHODS = ("ATOT-min", "ATOT-max", "Otsu")
+LIGHTS = ("default", "uneven", "specular", "over")
+TARGET_RANGE = 0.8  # depths are trained as bipolar targets in [-0.8, 0.8]
+PICK_OUTCOMES = ("picked", "no_pick", "off_face", "z_error", "bad_z")
+Z_SOURCES = ("net", "stereo", "truth", "perfect")
+Z95 = 1.959963984540054  # the standard normal 97.5 % quantile
+
+
+@dataclasses.dataclass(frozen=True)
+class HemaSettings:
+    """Settings shared by both papers (each paper's module sets its own defaults).
+
+    Fields (m, rad, s; counts):
+        paper: "000" or "001". preset: the depth pipeline preset ("cobra" / "scara").
+        combine: ATOT's combination of the two images' levels, "min" (000) / "max" (001).
+        n_objects: blocks per bin (000: 6, 001: 7).
+        n_train, n_test: training images and test images; ``test_includes_train``: the
+            test set is the training images plus ``n_test - n_train`` new ones (000's
+            "53 images, 43 for training, tested on 53"), else ``n_test`` new images (001).
+        n_hidden, training_tolerance: the net's hidden units and SSE stopping tolerance;
+            ``alt_hidden`` / ``alt_tolerance``: the other reading where the paper
+            contradicts itself (000: text 5 / 0.01 vs Table 1 18 / 0.0005), or None.
+        learning_rate, momentum, max_epochs: back-propagation (papers: 0.1, 0.3).
+        testing_tolerance: |y - t| in the scaled output for a test success (0.01).
+        z_scale_m: depth range mapped onto the net's output [-0.8, 0.8].
+        flange_height_m: (min, max) camera-0 height above the bin floor for the depth data.
+        pick_height_m: camera-0 height above the floor for the pick runs.
+        lights: light presets of the segmentation comparison; n_seg_scenes per preset.
+        n_bins: pick-run bins; cup_diameter_m, z_tolerance_m: the suction cup (18 mm, 2 mm).
+        stop_on_failure: a failed pick ends the bin's run (the papers' count).
+        pick_z_sources: the z of the pick runs: "net" (the paper) first, then "stereo",
+            "truth" (oracle z) and "perfect" (oracle segmentation and z) for comparison
+            (same bins).
+        block_size_m: ((min, max) length, width, thickness) of the blocks (``random_pile``);
+            default identical 60 x 40 x 25 mm blocks (the papers' "six wooden blocks" /
+            "similar geometrical shaped objects": a net can only learn z from the apparent
+            size of one known block).
+        image_scale: render size relative to 640 x 480 (1.0; 0.4 for quick runs: 256 x 192,
+            still resized to 128 x 96).
+        depth_masks: "segmented" (the paper's segmentation, re-taking images whose blob
+            is not the topmost object) or "truth" (the true masks).
+        max_retake: at most this many times n images are drawn for the depth data.
+    """
+
+    paper: str = "000"
+    preset: str = "cobra"
+    combine: str = "min"
+    n_objects: int = 6
+    n_train: int = 43
+    n_test: int = 53
+    test_includes_train: bool = True
+    n_hidden: int = 18
+    training_tolerance: float = 0.0005
+    alt_hidden: int | None = 5
+    alt_tolerance: float | None = 0.01
+    learning_rate: float = 0.1
+    momentum: float = 0.3
+    max_epochs: int = 60000
+    testing_tolerance: float = 0.01
+    z_scale_m: tuple[float, float] = (0.25, 0.50)
+    flange_height_m: tuple[float, float] = (0.40, 0.50)
+    pick_height_m: float = 0.45
+    lights: tuple[str, ...] = LIGHTS
+    n_seg_scenes: int = 50
+    n_bins: int = 100
+    cup_diameter_m: float = 0.018
+    z_tolerance_m: float = 0.002
+    stop_on_failure: bool = True
+    block_size_m: tuple = ((0.060, 0.060), (0.040, 0.040), (0.025, 0.025))
+    pick_z_sources: tuple[str, ...] = Z_SOURCES
+    image_scale: float = 1.0
+    depth_masks: str = "segmented"
+    max_retake: int = 4
+
+
+def check_settings(cfg: HemaSettings) -> None:
+    """Raise InputError (before anything is rendered) for settings that cannot run."""
+    if cfg.combine not in ("min", "max"):
+        raise InputError(f"combine must be 'min' (000) or 'max' (001), got {cfg.combine!r}")
+    if cfg.depth_masks not in ("segmented", "truth"):
+        raise InputError(f"depth_masks must be 'segmented' or 'truth', got {cfg.depth_masks!r}")
+    if cfg.n_train < 2 or cfg.n_test < 1:
+        raise InputError("n_train must be >= 2 and n_test >= 1 images")
+    if cfg.test_includes_train and cfg.n_test < cfg.n_train:
+        raise InputError("with test_includes_train, n_test must be >= n_train")
+    if cfg.n_objects < 1 or cfg.n_bins < 0 or cfg.n_seg_scenes < 1:
+        raise InputError("n_objects >= 1, n_bins >= 0 and n_seg_scenes >= 1 are needed")
+    z0, z1 = cfg.z_scale_m
+    if not z1 > z0 > 0:
+        raise InputError(f"z_scale_m must be (z_min, z_max) with 0 < z_min < z_max: {(z0, z1)}")
+    h0, h1 = cfg.flange_height_m
+    if not h1 >= h0 > 0.2:
+        raise InputError(
+            f"flange_height_m {(h0, h1)}: camera 0 must be above the 200 mm bin (min > 0.2 m,"
+            " max >= min)"
+        )
+    if (
+        not cfg.pick_z_sources
+        or cfg.pick_z_sources[0] != "net"
+        or any(z not in Z_SOURCES for z in cfg.pick_z_sources)
+    ):
+        raise InputError(f"pick_z_sources must start with 'net' and use {Z_SOURCES}")
+    bad = [x for x in cfg.lights if x not in LIGHTS]
+    if bad:
+        raise InputError(f"unknown light presets {bad}; choose from {list(LIGHTS)}")
+    if not cfg.image_scale > 0:
+        raise InputError("image_scale must be > 0")
+    W, H = round(640 * cfg.image_scale), round(480 * cfg.image_scale)
+    if W % 128 or H % 96:
+        raise InputError(
+            f"image_scale {cfg.image_scale} gives {W} x {H} images, not a multiple of the"
+            " papers' 128 x 96; use 1.0, 0.8, 0.6, 0.4 or 0.2"
+        )
+
+
+def paper_method(cfg: HemaSettings) -> int:
+    """Index in ``METHODS`` of the paper's segmentation (ATOT with ``cfg.combine``)."""
+    return METHODS.index("ATOT-min" if cfg.combine == "min" else "ATOT-max")
+
+
+def config_json(cfg) -> dict:
+    """The config as JSON-ready values (tuples as lists)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items()}
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperFigures:
+    """The paper's reported numbers, for the side-by-side columns."""
+
+    name: str
+    title: str
+    success_rate: float
+    epochs: int
+    train_time_s: float
+    picked: int
+    z_error_mm: float | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Claims:
+    """Claim thresholds: asserted by the tests on the quick config and stated in the report
+    (one source of truth). A None field is not claimed.
+
+    Fields:
+        depth_success_min / depth_success_max: the net's success rate on the paper's test
+            set is >= min / <= max.
+        heldout_error_mm_min: the net's mean |z error| on images it was not trained on is
+            >= this (mm): it does not generalise to the testing tolerance.
+        pick_truth_mean_min: with the true z at the blob centroid (oracle), mean objects
+            picked per bin >= this (what the segmentation and x, y alone allow).
+        pick_net_mean_max: with the net's z (the paper), mean objects picked per bin <= this.
+        pick_perfect_mean_min: with perfect segmentation and z, mean picked per bin >= this
+            (the pick loop and the cup model are not what limits the picks).
+        atot_minus_otsu_min / atot_minus_otsu_max: the paper's ATOT's mean IoU minus Otsu's,
+            default light, is >= min / <= max.
+        atot_fails_under: ((light, max IoU), ...): the paper's ATOT's mean IoU under these
+            light presets is <= the value (the papers: ATOT fails under over-illumination,
+            albedo effects and uneven brightness).
+        stereo_beats_net: triangulation's mean |z error| on the new test images (those the
+            net was not trained on) is below (True) or above (False) the net's.
+    """
+
+    depth_success_min: float | None = None
+    depth_success_max: float | None = None
+    heldout_error_mm_min: float | None = None
+    pick_truth_mean_min: float | None = None
+    pick_net_mean_max: float | None = None
+    pick_perfect_mean_min: float | None = None
+    atot_minus_otsu_min: float | None = None
+    atot_minus_otsu_max: float | None = None
+    atot_fails_under: tuple[tuple[str, float], ...] = ()
+    stereo_beats_net: bool | None = None
+
+
+def check_claims(claims: Claims, m: dict) -> dict[str, tuple[bool, str]]:
+    """Each claimed statement: (holds, sentence with the measured numbers).
+
+    ``m``: measured values ``success``, ``heldout_mm``, ``pick_truth``, ``pick_net``,
+    ``iou_atot``, ``iou_otsu``, ``stereo_mm``, ``net_mm`` (see ``_assemble``).
+    """
+    out = {}
+    c = claims
+    if c.depth_success_min is not None:
+        out["depth_success"] = (m["success"] >= c.depth_success_min,
+                                f"the net's success rate {100 * m['success']:.1f} % >="
+                                f" {100 * c.depth_success_min:.0f} %")  # fmt: skip
+    if c.depth_success_max is not None:
+        out["depth_success_max"] = (m["success"] <= c.depth_success_max,
+                                    f"the net's success rate {100 * m['success']:.1f} % <="
+                                    f" {100 * c.depth_success_max:.0f} %")  # fmt: skip
+    if c.heldout_error_mm_min is not None:
+        ok = math.isfinite(m["heldout_mm"]) and m["heldout_mm"] >= c.heldout_error_mm_min
+        out["heldout_error"] = (ok, f"its mean |z error| on images it was not trained on,"
+                                f" {m['heldout_mm']:.2f} mm, is >= {c.heldout_error_mm_min:g} mm"
+                                " (it does not generalise to the testing tolerance)")  # fmt: skip
+    if c.pick_truth_mean_min is not None:
+        out["pick_truth"] = (m["pick_truth"] >= c.pick_truth_mean_min,
+                             f"with the true z at the centroid, mean objects picked per bin"
+                             f" {m['pick_truth']:.2f} >= {c.pick_truth_mean_min:g}")  # fmt: skip
+    if c.pick_net_mean_max is not None:
+        out["pick_net"] = (m["pick_net"] <= c.pick_net_mean_max,
+                           f"with the net's z, mean objects picked per bin {m['pick_net']:.2f}"
+                           f" <= {c.pick_net_mean_max:g}")  # fmt: skip
+    if c.pick_perfect_mean_min is not None:
+        v = m["pick_perfect"]
+        out["pick_perfect"] = (v >= c.pick_perfect_mean_min,
+                               "with perfect segmentation and z, mean objects picked per bin"
+                               f" {v:.2f} >= {c.pick_perfect_mean_min:g}")  # fmt: skip
+    d = m["iou_atot"] - m["iou_otsu"]
+    txt = f"ATOT's mean IoU (default light) {m['iou_atot']:.3f} minus Otsu's {m['iou_otsu']:.3f}"
+    if c.atot_minus_otsu_min is not None:
+        out["atot_vs_otsu_min"] = (
+            d >= c.atot_minus_otsu_min,
+            f"{txt} = {d:.3f} >= {c.atot_minus_otsu_min:g}",
+        )
+    if c.atot_minus_otsu_max is not None:
+        out["atot_vs_otsu_max"] = (
+            d <= c.atot_minus_otsu_max,
+            f"{txt} = {d:.3f} <= {c.atot_minus_otsu_max:g}",
+        )
+    for light, top in c.atot_fails_under:
+        v = m["iou_atot_by_light"].get(light, math.nan)
+        out[f"atot_fails_{light}"] = (v <= top, f"ATOT's mean IoU under the {light!r} light,"
+                                      f" {v:.3f}, is <= {top:g}")  # fmt: skip
+    if c.stereo_beats_net is not None:
+        beats = m["stereo_mm"] < m["net_mm"]
+        out["stereo_vs_net"] = (beats == c.stereo_beats_net,
+                                f"on the new test images triangulation's mean |z error|"
+                                f" {m['stereo_mm']:.2f} mm is"
+                                f" {'below' if c.stereo_beats_net else 'above'} the net's"
+                                f" {m['net_mm']:.2f} mm")  # fmt: skip
+    return out
