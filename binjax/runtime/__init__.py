@@ -24,6 +24,7 @@ from ._link import PickService as PickService
 from ._picker import Picker as Picker
 from ._picker import check_envelope as check_envelope
 from ._pipelines import PIPELINES as PIPELINES
+from ._pipelines import MidpointNP as MidpointNP
 from ._pipelines import get_pipeline as get_pipeline
 from ._pipelines import register_pipeline as register_pipeline
 from ._pipelines import triangulate_midpoint as triangulate_midpoint
@@ -57,6 +58,7 @@ __all__ = [
     "Picker",
     "check_envelope",
     "PIPELINES",
+    "MidpointNP",
     "get_pipeline",
     "register_pipeline",
     "triangulate_midpoint",
