@@ -8,7 +8,7 @@ Corners are detected once (8 views, 9x6 chessboard of 23.6 mm), with ViSP's intr
 - OpenCV: the five ``cv2.calibrateHandEye`` methods and the two
   ``cv2.calibrateRobotWorldHandEye`` methods from the solvePnP board poses (poses only).
 - binjax: the jitted ``optimistix.LevenbergMarquardt`` solve of ``calibrate_handeye``
-  (T_flange_cam and T_base_target, 12 parameters, plain least squares here so that the
+  (T_flange_cam0 and T_base_target, 12 parameters, plain least squares here so that the
   objective is scipy's), from the best closed form's seed; compiled beforehand.
   Also the whole ``calibrate_handeye`` (PnP, 7 closed forms, observability, the solve,
   covariance; without and with leave-one-view-out).
@@ -20,6 +20,7 @@ the same or lower RMS (OpenCV's convention sqrt(mean(dx^2 + dy^2))).
 """
 
 import argparse
+import dataclasses
 import re
 import time
 from pathlib import Path
@@ -33,7 +34,8 @@ from _common import table as fmt_table
 from scipy.optimize import least_squares
 
 import binjax.calib._handeye as he
-from binjax.calib import calibrate_handeye
+from binjax.calib import HandeyeOptions, calibrate_handeye, consensus_pose
+from binjax.calib._handeye_seed import _pnp
 from binjax.detect import detect_images
 from binjax.targets import load_target
 
@@ -131,13 +133,16 @@ def main():
         captured.setdefault("call", (d, y0, k))
         return solve(d, y0, **k)
 
-    he._solve = spy
-    res = calibrate_handeye(q, seen, p, A, loss="linear", max_rounds=1, **kw)
+    he._solve = spy  # calibrate_handeye's solve rounds call the driver module's _solve
+    opts = HandeyeOptions()
+    res = calibrate_handeye(
+        q, seen, p, A, options=dataclasses.replace(opts, loss="linear", max_rounds=1), **kw
+    )
     he._solve = solve
     d, y0, k = captured["call"]
-    B = he._pnp(q, seen, p, intr, "opencv5")  # the board poses binjax's seeds came from
+    B = _pnp(q, seen, p, intr, "opencv5")  # the board poses binjax's seeds came from
     H0 = np.array(res.closed_form_T[res.seed_method])
-    G0 = he.consensus_pose(A @ H0 @ B)  # the same seed for scipy
+    G0 = consensus_pose(A @ H0 @ B)  # the same seed for scipy
 
     last = {}
 
@@ -146,10 +151,11 @@ def main():
         last["steps"] = int(steps)
 
     def binjax_pipeline():
-        last["res"] = calibrate_handeye(q, seen, p, A, leave_one_out=False, **kw)
+        no_loo = dataclasses.replace(opts, leave_one_out=False)
+        last["res"] = calibrate_handeye(q, seen, p, A, options=no_loo, **kw)
 
     def binjax_pipeline_loo():
-        last["res_loo"] = calibrate_handeye(q, seen, p, A, **kw)
+        last["res_loo"] = calibrate_handeye(q, seen, p, A, options=opts, **kw)
 
     def scipy_path():
         last["scipy"] = scipy_refine(A, q, p, intr, H0, G0)

@@ -1,6 +1,7 @@
 """Hand-eye calibration: OpenCV's closed forms live on ViSP's data, refinement in image space,
 synthetic truth recovery (6-DOF arm, SCARA), the ``binjax handeye`` command and its errors."""
 
+import dataclasses
 import json
 import os
 import re
@@ -15,6 +16,7 @@ import yaml
 
 from binjax.calib import (
     HANDEYE_CLOSED_FORMS,
+    HandeyeOptions,
     calibrate_handeye,
     consensus_pose,
     handeye_closed_forms,
@@ -30,6 +32,7 @@ from binjax.targets import load_target
 VISP = Path(__file__).resolve().parents[1].parent / "shared" / "realdata" / "visp_franka_handeye"
 POSE_NOISE = (0.02, 0.2)  # deg, mm: the synthetic encoder noise, and what the solver is told
 TOL_DEG, TOL_MM = 0.05, 0.5
+NO_LOO = HandeyeOptions(leave_one_out=False)
 
 
 def _need(path: Path) -> Path:
@@ -100,7 +103,7 @@ def _cv_pnp(q, p, K):
 
 
 def _cv_closed_forms(A, B):
-    """{method: T_flange_cam} from OpenCV, eye-in-hand, independent of binjax."""
+    """{method: T_flange_cam0} from OpenCV, eye-in-hand, independent of binjax."""
     Ainv = np.linalg.inv(A)
     Hs = {}
     for name in ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS"):
@@ -186,16 +189,17 @@ def test_visp_loo_below_the_best_closed_form_chain_rms(eih_result):
 
 def test_visp_report(eih_result):
     rep = json.loads(json.dumps(eih_result.report()))  # JSON-ready
-    for key in ("T_flange_cam", "T_base_target", "chain_rms_px", "loo_rms_px", "per_view",
+    for key in ("T_flange_cam0", "T_base_target", "chain_rms_px", "loo_rms_px", "per_view",
                 "seed_method", "closed_form", "unobservable", "sigma"):  # fmt: skip
         assert key in rep, key
-    assert np.array(rep["T_flange_cam"]).shape == (4, 4)
+    assert "T_flange_cam" not in rep and eih_result.names == ("T_flange_cam0", "T_base_target")
+    assert np.array(rep["T_flange_cam0"]).shape == (4, 4)
     assert rep["unobservable"] == [] and rep["mode"] == "eye-in-hand"
     assert len(rep["per_view"]) == 8 and all(v["loo_rms_px"] > 0 for v in rep["per_view"])
-    s = rep["sigma"]["T_flange_cam"]
+    s = rep["sigma"]["T_flange_cam0"]
     assert 0 < max(s["rotation_deg"]) < 1 and 0 < max(s["translation_mm"]) < 5
     # the camera model holds the camera's pose in the flange frame: rt_cam_flange
-    T_cam_flange = np.linalg.inv(np.array(rep["T_flange_cam"]))
+    T_cam_flange = np.linalg.inv(np.array(rep["T_flange_cam0"]))
     rt = np.asarray(eih_result.camera.rt_cam_ref)
     np.testing.assert_allclose(cv2.Rodrigues(rt[:3])[0], T_cam_flange[:3, :3], atol=1e-12)
     np.testing.assert_allclose(rt[3:], T_cam_flange[:3, 3], atol=1e-12)
@@ -214,7 +218,7 @@ def test_visp_free_intrinsics_with_their_own_prior(eih):
         intrinsics=intr,
         lensmodel="opencv5",
         imagersize=(640, 480),
-        leave_one_out=False,
+        options=NO_LOO,
     )
     fixed = calibrate_handeye(eih["q"], eih["seen"], eih["p"], eih["T"], **kw)
     free = calibrate_handeye(
@@ -239,11 +243,13 @@ def _errors(res, cap):
     return np.r_[cv2.Rodrigues(dR)[0].ravel(), H[:3, 3] - Ht[:3, 3]]
 
 
-def _solve_synthetic(cap, mode, **kw):
+def _solve_synthetic(cap, mode, *, pose_sigma=None, **data):
+    """Without leave-one-out; ``data``: target_height_m, touch_off."""
     return calibrate_handeye(
         np.asarray(cap.q), np.asarray(cap.seen), np.asarray(cap.p_target),
         np.asarray(cap.T_base_flange), mode=mode, intrinsics=np.asarray(cap.intrinsics),
-        lensmodel="opencv5", imagersize=(640, 480), leave_one_out=False, **kw,
+        lensmodel="opencv5", imagersize=(640, 480),
+        options=dataclasses.replace(NO_LOO, pose_sigma=pose_sigma), **data,
     )  # fmt: skip
 
 
@@ -294,9 +300,9 @@ def test_synthetic_arm_truth_recovery_50_trials():
 def test_scara_degenerate_direction_is_reported(mode):
     cap = synthetic_handeye(jax.random.key(11), mode=mode, robot="scara", n_views=64)
     nH, nG = (
-        ("T_flange_cam", "T_base_target")
+        ("T_flange_cam0", "T_base_target")
         if mode == "eye-in-hand"
-        else ("T_base_cam", "T_flange_target")
+        else ("T_base_cam0", "T_flange_target")
     )
     with pytest.raises(InputError) as err:
         _solve_synthetic(cap, mode)
@@ -312,8 +318,8 @@ def test_scara_recovered_with_a_known_target_height():
     res = _solve_synthetic(cap, "eye-in-hand", target_height_m=float(G[2, 3]), pose_sigma=sigma)
     [u] = res.unobservable
     assert u["description"] in (
-        "translation z of T_flange_cam trades with translation z of T_base_target",
-        "translation z of T_base_target trades with translation z of T_flange_cam",
+        "translation z of T_flange_cam0 trades with translation z of T_base_target",
+        "translation z of T_base_target trades with translation z of T_flange_cam0",
     )
     assert u["resolved_by"] == ["target_height_m"] and u["relative_singular_value"] < 1e-10
     e = _errors(res, cap)
@@ -347,6 +353,66 @@ def test_api_rejects_too_few_views_and_mm_poses(eih):
     T_mm[:, :3, 3] *= 1000
     with pytest.raises(InputError, match="millimetres"):
         calibrate_handeye(eih["q"], eih["seen"], eih["p"], T_mm, **kw)
+
+
+def test_options_defaults_immutable_and_checked(eih):
+    """HandeyeOptions carries the tuning knobs with their documented defaults; frozen;
+    a bad value is refused by calibrate_handeye with one clear error."""
+    o = HandeyeOptions()
+    assert dataclasses.asdict(o) == {
+        "measurement_sigma_m": 1e-4,
+        "pose_sigma": None,
+        "loss": "huber",
+        "loss_scale_px": None,
+        "outlier_sigma": 5.0,
+        "max_rounds": 5,
+        "leave_one_out": True,
+        "rank_rtol": 1e-6,
+        "max_steps": 200,
+    }
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        o.loss = "cauchy"
+    with pytest.raises(TypeError):
+        HandeyeOptions(1e-4)  # keywords only
+    assert dataclasses.replace(o, loss="cauchy").loss == "cauchy" and o.loss == "huber"
+    kw = dict(
+        mode="eye-in-hand", intrinsics=eih["intr"], lensmodel="opencv5", imagersize=(640, 480)
+    )
+    with pytest.raises(InputError, match="loss 'l1'"):
+        calibrate_handeye(
+            eih["q"], eih["seen"], eih["p"], eih["T"], options=HandeyeOptions(loss="l1"), **kw
+        )
+    opts = HandeyeOptions(pose_sigma=(-1.0, 0.2))  # checked where it is used
+    with pytest.raises(InputError, match="pose_sigma must be non-negative"):
+        calibrate_handeye(eih["q"], eih["seen"], eih["p"], eih["T"], options=opts, **kw)
+
+
+@pytest.mark.parametrize("key", ["T_flange_cam0", "T_flange_cam", "T_base_cam0", "T_base_cam"])
+def test_export_reads_handeye_reports_new_and_old_keys(tmp_path, key):
+    """binjax export reads report.json's T_flange_cam0 / T_base_cam0, and the T_flange_cam /
+    T_base_cam of reports written before the rename."""
+    from binjax.export import export_from_run
+    from binjax.export._demo import demo_setup
+    from binjax.runtime import read_bundle
+
+    setup = demo_setup()
+    cal, he = tmp_path / "cal", tmp_path / "he"
+    cal.mkdir()
+    he.mkdir()
+    for k, cam in enumerate(setup["cameras"]):
+        write_cameramodel(cal / f"camera-{k}.cameramodel", cam)
+    mount = "flange" if key.startswith("T_flange") else "base"
+    T = setup[f"T_{mount}_cam0"]
+    mode = "eye-in-hand" if mount == "flange" else "eye-to-hand"
+    (he / "report.json").write_text(json.dumps({"mode": mode, key: T.tolist()}))
+    overrides = {
+        "pipeline": {"kind": "blob_stereo", "config": {}},
+        "safety": setup["safety"],
+        "transforms": {"T_base_flange": setup["T_base_flange"].tolist()},
+    }
+    b = read_bundle(export_from_run([cal, he], tmp_path / "b", overrides=overrides))
+    assert b.manifest["mount"] == mount
+    np.testing.assert_allclose(b.transforms[f"T_{mount}_cam0"], T, atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -387,7 +453,7 @@ def test_cli_eye_in_hand_calibrates_the_camera_first(eih, tmp_path, capsys):
     assert rep["chain_rms_px"] <= 4.6 < min(v for v in rep["closed_form"].values() if v)
     assert [p["image"] for p in rep["pairs"]] == [f"franka_image-{i}.png" for i in range(1, 9)]
     m = mrcal.cameramodel(str(out / "camera-0.cameramodel"))
-    T_cam_flange = np.linalg.inv(np.array(rep["T_flange_cam"]))
+    T_cam_flange = np.linalg.inv(np.array(rep["T_flange_cam0"]))
     np.testing.assert_allclose(m.extrinsics_Rt_fromref()[:3], T_cam_flange[:3, :3], atol=1e-9)
     np.testing.assert_allclose(m.extrinsics_Rt_fromref()[3], T_cam_flange[:3, 3], atol=1e-9)
     assert "chain RMS" in text
@@ -407,7 +473,7 @@ def test_cli_eye_to_hand_apriltag(tmp_path, capsys, visp_cameramodel):
     rc, _, err = _run(args, capsys)
     assert rc == 0, err
     rep = json.loads((out / "report.json").read_text())
-    assert "T_base_cam" in rep and "T_flange_target" in rep and rep["n_views_used"] == 8
+    assert "T_base_cam0" in rep and "T_flange_target" in rep and rep["n_views_used"] == 8
     assert rep["chain_rms_px"] < min(v for v in rep["closed_form"].values() if v)
 
 

@@ -13,13 +13,16 @@ from ._calibrate import calibrate as calibrate
 from ._from_images import calibrate_images as calibrate_images
 from ._from_images import detect_views as detect_views
 from ._from_images import pair_views as pair_views
-from ._handeye import HANDEYE_CLOSED_FORMS as HANDEYE_CLOSED_FORMS
-from ._handeye import HANDEYE_MODES as HANDEYE_MODES
-from ._handeye import MIN_HANDEYE_VIEWS as MIN_HANDEYE_VIEWS
-from ._handeye import HandEyeResult as HandEyeResult
 from ._handeye import calibrate_handeye as calibrate_handeye
-from ._handeye import consensus_pose as consensus_pose
-from ._handeye import handeye_closed_forms as handeye_closed_forms
+from ._handeye_frames import HANDEYE_MODES as HANDEYE_MODES
+from ._handeye_frames import MIN_HANDEYE_VIEWS as MIN_HANDEYE_VIEWS
+from ._handeye_images import handeye_images as handeye_images
+from ._handeye_images import pair_images_poses as pair_images_poses
+from ._handeye_options import HandeyeOptions as HandeyeOptions
+from ._handeye_result import HandEyeResult as HandEyeResult
+from ._handeye_seed import HANDEYE_CLOSED_FORMS as HANDEYE_CLOSED_FORMS
+from ._handeye_seed import consensus_pose as consensus_pose
+from ._handeye_seed import handeye_closed_forms as handeye_closed_forms
 from ._handeye_synth import HANDEYE_ROBOTS as HANDEYE_ROBOTS
 from ._handeye_synth import HandEyeCapture as HandEyeCapture
 from ._handeye_synth import synthetic_handeye as synthetic_handeye
@@ -41,6 +44,8 @@ from ._time_offset import estimate_time_offset as estimate_time_offset
 from ._time_offset import interpolate_poses as interpolate_poses
 
 __all__ = [
+    "handeye_images",
+    "pair_images_poses",
     "calibrate_images",
     "detect_views",
     "pair_views",
@@ -51,6 +56,7 @@ __all__ = [
     "HANDEYE_MODES",
     "MIN_HANDEYE_VIEWS",
     "HandEyeResult",
+    "HandeyeOptions",
     "calibrate_handeye",
     "consensus_pose",
     "handeye_closed_forms",

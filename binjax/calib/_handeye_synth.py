@@ -1,7 +1,7 @@
 """Synthetic hand-eye captures with known truth: a 6-DOF arm or a 4-DOF SCARA, either mode.
 
 Pure JAX (jit; vmap over keys). Pixels come from ``binjax.camera.project`` of the target
-points through the true chain ``T_cam_target(i) = H^-1 M(i) G`` (see ``_handeye.py``); the
+points through the true chain ``T_cam0_target(i) = H^-1 M(i) G`` (see ``_handeye_frames.py``); the
 solver is given the robot poses with encoder noise added.
 """
 
@@ -25,7 +25,7 @@ class HandEyeCapture(eqx.Module):
     Fields:
         T_base_flange: (n_views, 4, 4) the robot poses given to the solver (with noise).
         T_base_flange_true: (n_views, 4, 4) the poses the images were taken at.
-        T_hand_eye: (4, 4) true H: ``T_flange_cam`` (eye-in-hand) or ``T_base_cam``.
+        T_hand_eye: (4, 4) true H: ``T_flange_cam0`` (eye-in-hand) or ``T_base_cam0``.
         T_anchor_target: (4, 4) true G: ``T_base_target`` (eye-in-hand) or
             ``T_flange_target`` (eye-to-hand).
         q: (n_views, n_points, 2) noisy pixels; q_true: the exact ones.

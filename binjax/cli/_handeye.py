@@ -1,13 +1,19 @@
-"""``binjax handeye``: a camera and a robot, from images and robot poses."""
+"""``binjax handeye``: a camera and a robot, from images and robot poses.
 
+Nothing is written unless the whole calibration succeeds.
+"""
+
+import json
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from ._outdir import prepare_outdir, write_outdir
 
 
 def _handeye(args) -> int:
-    from ..calib._handeye_cli import handeye_files, handeye_images, handeye_summary
+    from ..calib import handeye_images
     from ..targets import load_target
 
     target = load_target(args.target)
@@ -34,6 +40,65 @@ def _handeye(args) -> int:
     print(handeye_summary(res, info))
     print(f"  wrote {out}/")
     return 0
+
+
+def handeye_files(res, info: dict) -> dict:
+    """The OUTDIR contents of ``binjax handeye``, as name -> writer(path)."""
+    from ..camera import LensModelError
+    from ..io import write_cameramodel, write_opencv_yaml
+
+    report = {**res.report(), **info}
+    ref = res.names[0].split("_")[1]  # T_flange_cam0 -> flange, T_base_cam0 -> base
+    note = (
+        f"binjax handeye ({res.mode}): rt_cam_ref = rt_cam_{ref} (the reference frame is the"
+        f" robot {ref}); chain RMS {res.chain_rms_px():.4f} px (OpenCV convention)"
+    )
+    files = {}
+    try:
+        from ..camera import mrcal_lensmodel
+
+        mrcal_lensmodel(res.camera.lensmodel)
+        files["camera-0.cameramodel"] = lambda p: write_cameramodel(p, res.camera, note=note)
+    except LensModelError:
+        report["note"] = f"mrcal cannot carry {res.camera.lensmodel}: see opencv.yml"
+        files["opencv.yml"] = lambda p: write_opencv_yaml(p, [res.camera])
+    files["report.json"] = lambda p: p.write_text(json.dumps(report, indent=2) + "\n")
+    return files
+
+
+def handeye_summary(res, info: dict) -> str:
+    """A one-screen text summary of a hand-eye calibration."""
+    rep = res.report()
+    nH, nG = res.names
+    H = res.T_hand_eye
+    sig = rep["sigma"][nH]
+    closed = ", ".join(
+        f"{k} {v:.3f}" if v is not None else f"{k} failed" for k, v in res.closed_form.items()
+    )
+    angle = np.degrees(np.arccos(np.clip((np.trace(H[:3, :3]) - 1) / 2, -1, 1)))
+    loo = rep["loo_rms_px"]
+    lines = [
+        f"binjax handeye: {res.mode}, {rep['n_views_used']} views, {rep['n_points_used']} points,"
+        f" target {info['target']}",
+        f"  closed forms, chain RMS px: {closed}",
+        f"  seed {res.seed_method}; refined chain RMS {rep['chain_rms_px']:.4f} px,"
+        f" leave-one-view-out {loo:.4f} px"
+        if loo is not None
+        else "",
+        f"  {nH}: t = {np.round(1e3 * H[:3, 3], 3).tolist()} mm"
+        f" (+- {np.round(sig['translation_mm'], 3).tolist()}), rotation {angle:.4f} deg"
+        f" (+- {np.round(sig['rotation_deg'], 4).tolist()})",
+        f"  {nG}: t = {np.round(1e3 * res.T_anchor_target[:3, 3], 3).tolist()} mm",
+    ]
+    for u in res.unobservable:
+        lines.append(
+            f"  unobservable from images and poses: {u['description']}; resolved by"
+            f" {', '.join(u.get('resolved_by', [])) or 'nothing'}"
+        )
+    if info["failed_images"]:
+        lines.append(f"  {len(info['failed_images'])} image(s) not used:")
+        lines += [f"    {f['name']}: {f['reason']}" for f in info["failed_images"][:8]]
+    return "\n".join(line for line in lines if line)
 
 
 def add_handeye_parser(sub) -> None:

@@ -23,8 +23,13 @@ import matplotlib
 import numpy as np
 from tqdm import tqdm
 
-from ..calib import HandEyeResult, calibrate_handeye, synthetic_handeye
-from ..calib._handeye_cli import handeye_images
+from ..calib import (
+    HandeyeOptions,
+    HandEyeResult,
+    calibrate_handeye,
+    handeye_images,
+    synthetic_handeye,
+)
 from ..errors import InputError
 from ..targets import load_target
 from ._report import ExperimentResult, metric, table_md
@@ -37,6 +42,8 @@ _VISP = Path(__file__).resolve().parents[2].parent / "shared" / "realdata" / "vi
 # The issue's claims on the ViSP eye-in-hand set and the synthetic arm.
 CLAIM_CHAIN_RMS_PX = 4.6
 CLAIM_TOL_DEG, CLAIM_TOL_MM, CLAIM_SIGMA_FACTOR = 0.05, 0.5, 1.5
+# the synthetic fits skip leave-one-out (50 trials); pose_sigma is set per case
+SYNTHETIC_OPTIONS = HandeyeOptions(leave_one_out=False)
 
 
 def _default_data() -> Path | None:
@@ -187,11 +194,12 @@ def scara_case(key, cfg: Config) -> dict:
     }
 
 
-def _solve(cap, mode, **kw) -> HandEyeResult:
+def _solve(cap, mode, *, pose_sigma=None, target_height_m=None) -> HandEyeResult:
     return calibrate_handeye(
         np.asarray(cap.q), np.asarray(cap.seen), np.asarray(cap.p_target),
         np.asarray(cap.T_base_flange), mode=mode, intrinsics=np.asarray(cap.intrinsics),
-        lensmodel="opencv5", imagersize=(640, 480), leave_one_out=False, **kw,
+        lensmodel="opencv5", imagersize=(640, 480), target_height_m=target_height_m,
+        options=dataclasses.replace(SYNTHETIC_OPTIONS, pose_sigma=pose_sigma),
     )  # fmt: skip
 
 

@@ -1,12 +1,12 @@
-"""``binjax handeye``: images + robot pose files -> hand-eye calibration -> OUTDIR.
+"""Hand-eye calibration from files: images + robot pose files -> ``HandEyeResult``.
 
 Views pair an image with a robot pose by the number in both file names
 (``franka_image-3.png`` <-> ``franka_pose_rPe_3.yaml``), or by order when every pose is in one
-file. Nothing is written unless the whole calibration succeeds.
+file.
 """
 
+import dataclasses
 import glob
-import json
 import re
 from pathlib import Path
 
@@ -14,7 +14,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..targets import Target
-from ._handeye import _FRAMES, MIN_HANDEYE_VIEWS, HandEyeResult, calibrate_handeye
+from ._handeye import calibrate_handeye
+from ._handeye_frames import MIN_HANDEYE_VIEWS
+from ._handeye_options import HandeyeOptions
+from ._handeye_result import HandEyeResult
 
 _LAST_INT = re.compile(r"(\d+)(?!.*\d)")
 
@@ -100,6 +103,7 @@ def handeye_images(
     free_intrinsics: bool = False,
     pose_sigma: tuple[float, float] | None = None,
     progress: bool = True,
+    options: HandeyeOptions = HandeyeOptions(),  # noqa: B008 (frozen: safe to share)
 ) -> tuple[HandEyeResult, dict]:
     """Detect ``target`` in the images, read the poses, calibrate the hand-eye transform.
 
@@ -109,9 +113,12 @@ def handeye_images(
         mode: ``"eye-in-hand"`` or ``"eye-to-hand"``.
         intrinsics: a ``.cameramodel`` (or OpenCV YAML) of the camera; None: calibrate it
             (opencv5) from the same images first.
-        target_height_m, touch_off, pose_sigma: as ``calibrate_handeye``.
+        target_height_m, touch_off: as ``calibrate_handeye``.
         free_intrinsics: refine the intrinsics with the prior from their own calibration
             (only when they are calibrated here, where their covariance is known).
+        pose_sigma: the robot's pose accuracy (``HandeyeOptions.pose_sigma``); when given it
+            replaces ``options.pose_sigma``.
+        options: the other tuning knobs of ``calibrate_handeye``.
 
     Returns:
         (result, info): info carries the pairing, the failed images and the intrinsics'
@@ -196,6 +203,8 @@ def handeye_images(
             "rms_px": cal.rms_px(),
             "intrinsics_sigma": cal.intrinsics_sigma()[0].tolist(),
         }
+    if pose_sigma is not None:
+        options = dataclasses.replace(options, pose_sigma=pose_sigma)
     res = calibrate_handeye(
         q,
         seen,
@@ -208,8 +217,8 @@ def handeye_images(
         intrinsics_covariance=cov,
         target_height_m=target_height_m,
         touch_off=touch_off,
-        pose_sigma=pose_sigma,
         view_names=names,
+        options=options,
     )
     info = {
         "target": target.name,
@@ -224,62 +233,3 @@ def handeye_images(
         "intrinsics_source": origin,
     }
     return res, info
-
-
-def handeye_files(res: HandEyeResult, info: dict) -> dict:
-    """The OUTDIR contents of ``binjax handeye``, as name -> writer(path)."""
-    from ..camera import LensModelError
-    from ..io import write_cameramodel, write_opencv_yaml
-
-    report = {**res.report(), **info}
-    ref = _FRAMES[res.mode][2]
-    note = (
-        f"binjax handeye ({res.mode}): rt_cam_ref = rt_cam_{ref} (the reference frame is the"
-        f" robot {ref}); chain RMS {res.chain_rms_px():.4f} px (OpenCV convention)"
-    )
-    files = {}
-    try:
-        from ..camera import mrcal_lensmodel
-
-        mrcal_lensmodel(res.camera.lensmodel)
-        files["camera-0.cameramodel"] = lambda p: write_cameramodel(p, res.camera, note=note)
-    except LensModelError:
-        report["note"] = f"mrcal cannot carry {res.camera.lensmodel}: see opencv.yml"
-        files["opencv.yml"] = lambda p: write_opencv_yaml(p, [res.camera])
-    files["report.json"] = lambda p: p.write_text(json.dumps(report, indent=2) + "\n")
-    return files
-
-
-def handeye_summary(res: HandEyeResult, info: dict) -> str:
-    """A one-screen text summary of a hand-eye calibration."""
-    rep = res.report()
-    nH, nG = res.names
-    H = res.T_hand_eye
-    sig = rep["sigma"][nH]
-    closed = ", ".join(
-        f"{k} {v:.3f}" if v is not None else f"{k} failed" for k, v in res.closed_form.items()
-    )
-    angle = np.degrees(np.arccos(np.clip((np.trace(H[:3, :3]) - 1) / 2, -1, 1)))
-    loo = rep["loo_rms_px"]
-    lines = [
-        f"binjax handeye: {res.mode}, {rep['n_views_used']} views, {rep['n_points_used']} points,"
-        f" target {info['target']}",
-        f"  closed forms, chain RMS px: {closed}",
-        f"  seed {res.seed_method}; refined chain RMS {rep['chain_rms_px']:.4f} px,"
-        f" leave-one-view-out {loo:.4f} px"
-        if loo is not None
-        else "",
-        f"  {nH}: t = {np.round(1e3 * H[:3, 3], 3).tolist()} mm"
-        f" (+- {np.round(sig['translation_mm'], 3).tolist()}), rotation {angle:.4f} deg"
-        f" (+- {np.round(sig['rotation_deg'], 4).tolist()})",
-        f"  {nG}: t = {np.round(1e3 * res.T_anchor_target[:3, 3], 3).tolist()} mm",
-    ]
-    for u in res.unobservable:
-        lines.append(
-            f"  unobservable from images and poses: {u['description']}; resolved by"
-            f" {', '.join(u.get('resolved_by', [])) or 'nothing'}"
-        )
-    if info["failed_images"]:
-        lines.append(f"  {len(info['failed_images'])} image(s) not used:")
-        lines += [f"    {f['name']}: {f['reason']}" for f in info["failed_images"][:8]]
-    return "\n".join(line for line in lines if line)
