@@ -265,3 +265,10 @@ def test_pipeline_vmap_equals_loop_and_finds_the_block():
         # drawn ground truth: the bright block's centre in full-size pixels
         np.testing.assert_allclose(np.asarray(one.centroid_px), [279.5, 199.5], atol=0.05)
         assert abs(float(one.angle_rad)) < 1e-6 and int(one.blob_area_px) == 32 * 20
+        # the chosen blobs (processed-image size) and the right blob's centroid
+        assert one.mask_left.shape == one.mask_right.shape == (96, 128)
+        assert one.mask_left.dtype == one.mask_right.dtype == bool
+        assert int(one.mask_left.sum()) == int(one.blob_area_px)
+        assert int(one.mask_right.sum()) == 32 * 20
+        np.testing.assert_array_equal(np.asarray(batched.mask_right[k]), one.mask_right)
+        np.testing.assert_allclose(np.asarray(one.centroid_right_px), [269.5, 199.5], atol=0.05)

@@ -112,7 +112,7 @@ def test_frame_truth_z_is_the_top_face_depth():
 
 def test_analysis_matches_the_library_pipeline():
     """The experiment's per-pair analysis (every method at once) gives the paper method's
-    features, centroid and found flag exactly as ``binjax.depth.hema_pipeline``."""
+    features, centroids, blob masks and found flag exactly as ``binjax.depth.hema_pipeline``."""
     for cfg_mod in (hema_cobra, hema_scara):
         cfg = dataclasses.replace(cfg_mod.QUICK, image_scale=0.2)
         world = hema.World(cfg)
@@ -130,6 +130,9 @@ def test_analysis_matches_the_library_pipeline():
                 if a["found"][m]:
                     np.testing.assert_allclose(a["features"][m], np.asarray(ref.features))
                     np.testing.assert_allclose(a["c_left"][m], np.asarray(ref.centroid_px))
+                    np.testing.assert_allclose(a["c_right"][m], np.asarray(ref.centroid_right_px))
+                np.testing.assert_array_equal(a["mask_left"][m], np.asarray(ref.mask_left))
+                np.testing.assert_array_equal(a["mask_right"][m], np.asarray(ref.mask_right))
 
 
 def test_intervals_match_scipy():

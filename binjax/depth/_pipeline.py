@@ -109,6 +109,12 @@ class HemaOutput(eqx.Module):
         blob_area_px: () int32 in processed-image pixels. n_blobs: () int32 (left image).
         angle_rad: () float64 blob major-axis angle. features: (n,) float64 singular values.
         threshold: () float64 gray level T.
+        mask_left, mask_right: (h, w) bool, processed-image size (``cfg.resize`` as (w, h),
+            else the input's): the largest blob of ``gray > T`` in each processed image, the
+            blobs the pipeline chose (all False where that image has none; not gated by
+            ``found``; with ``blob_only`` False the unified image uses the whole masks).
+        centroid_right_px: (2,) float64 ``(x, y)`` of the right blob's centroid in full-size
+            right-image (camera 1) pixels (0 when not found).
     """
 
     found: Array
@@ -120,6 +126,9 @@ class HemaOutput(eqx.Module):
     angle_rad: Array
     features: Array
     threshold: Array
+    mask_left: Array
+    mask_right: Array
+    centroid_right_px: Array
 
 
 def preprocess(img: Array, *, cfg: HemaConfig) -> Array:
@@ -162,6 +171,7 @@ def _pipeline(left, right, params, cfg):
     h, w = left.shape
     small = (w, h) if cfg.resize is None else cfg.resize
     c = to_full_resolution(bl.centroid, small_size=small, full_size=(w, h))
+    cr = to_full_resolution(br.centroid, small_size=small, full_size=(w, h))
     return HemaOutput(
         found=found,
         reason=reason,
@@ -172,6 +182,9 @@ def _pipeline(left, right, params, cfg):
         angle_rad=bl.angle,
         features=jnp.where(found, feats, 0.0),
         threshold=T,
+        mask_left=bl.mask,
+        mask_right=br.mask,
+        centroid_right_px=jnp.where(found, cr, 0.0),
     )
 
 
@@ -180,8 +193,9 @@ def hema_pipeline(left: Array, right: Array, params: MLPParams, *, cfg: HemaConf
 
     Steps (papers 000 / 001): ``preprocess`` both images; ATOT (or Otsu) threshold of the
     pair, min / max combined; ``gray > T``; the largest blob of each image (left = reference:
-    centroid, area, count, axis); ``unify`` the pair; ``canny``; ``svd_features``; scale;
-    ``mlp_forward``; back to metres.
+    centroid, area, count, axis; both blobs' masks and the right blob's centroid are returned
+    too); ``unify`` the pair; ``canny``; ``svd_features``; scale; ``mlp_forward``; back to
+    metres.
 
     Args:
         left, right: (H, W) uint8 images of one size (cameras 0 and 1).

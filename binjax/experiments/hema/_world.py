@@ -19,7 +19,7 @@ from ...depth import (
     unify,
 )
 from ...pick import judge_pick, point_from_pixel_depth
-from ...segment import largest_blob, resize_area, to_full_resolution
+from ...segment import resize_area, to_full_resolution
 from ...synth import render_stereo, rig, scale_rig, top_face, topmost, view_pose
 from ._settings import HemaSettings
 
@@ -55,23 +55,18 @@ class World:
 @functools.partial(jax.jit, static_argnums=2)
 def _analyse(left, right, pcfg):
     """Every method of ``METHODS`` on one pair: ``binjax.depth.hema_pipeline`` per method
-    (threshold, found flag, features, left centroid), plus what its output lacks: the
-    processed images, both blobs' masks and the right blob's centroid (the same
-    ``largest_blob`` of ``gray > T`` the pipeline takes)."""
+    (threshold, found flag, features, both blobs' masks and centroids), stacked over the
+    methods, plus the processed left image (``preprocess``, for the example figure)."""
     params = MLPParams(W1=jnp.zeros((1, pcfg.n_features + 1)), W2=jnp.zeros((1, 2)))  # unused z
     outs = [
         hema_pipeline(left, right, params, cfg=dataclasses.replace(pcfg, threshold=t, combine=c))
         for t, c in _METHOD_CONFIG
     ]
     o = jax.tree.map(lambda *x: jnp.stack(x), *outs)
-    pl, pr = preprocess(left, cfg=pcfg), preprocess(right, cfg=pcfg)
-    bl = jax.vmap(lambda T: largest_blob(pl > T))(o.threshold)
-    br = jax.vmap(lambda T: largest_blob(pr > T))(o.threshold)
-    h, w = left.shape
-    cr = to_full_resolution(br.centroid, small_size=pcfg.resize, full_size=(w, h))
     return dict(
-        small_left=pl, small_right=pr, T=o.threshold, mask_left=bl.mask, mask_right=br.mask,
-        c_left=o.centroid_px, c_right=cr, found=o.found, features=o.features,
+        small_left=preprocess(left, cfg=pcfg), T=o.threshold, mask_left=o.mask_left,
+        mask_right=o.mask_right, c_left=o.centroid_px, c_right=o.centroid_right_px,
+        found=o.found, features=o.features,
     )  # fmt: skip
 
 
