@@ -437,7 +437,7 @@ def test_cli_serve_and_robot_sim(tmp_path, capsys):
     cmd = [
         sys.executable,
         "-m",
-        "binjax.cli._main",
+        "binjax.cli",
         "serve",
         "--bundle",
         str(bundle),

@@ -12,6 +12,7 @@ from ._calibrate import add_calibrate_parsers
 from ._handeye import add_handeye_parser
 from ._reproduce import add_reproduce_parser
 from ._runtime import add_runtime_parsers
+from ._stereo import add_stereo_parser
 from ._synth import add_synth_parsers
 
 
@@ -24,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce_parser(sub)
     add_synth_parsers(sub)
     add_runtime_parsers(sub)
+    add_stereo_parser(sub)
     return p
 
 
@@ -42,6 +44,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"binjax: error: {e}", file=sys.stderr)
         return 2
 
-
-if __name__ == "__main__":
-    sys.exit(main())
