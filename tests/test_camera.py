@@ -26,12 +26,13 @@ from binjax.camera import (
     LENSMODELS,
     CameraModel,
     LensModelError,
+    camera_rays,
     check_lensmodel,
     num_intrinsics,
     project,
     unproject,
 )
-from binjax.errors import BinjaxError
+from binjax.errors import BinjaxError, InputError
 
 PX_TOL = 1e-9  # pixels
 RAY_TOL = 1e-9  # unit-ray components
@@ -305,3 +306,55 @@ def test_lensmodels_registry():
     assert set(OPENCV_MODELS) < set(LENSMODELS)
     for model in ALL_MODELS:
         assert check_lensmodel(model) == model
+
+
+# ---------------------------------------------------------------------------------------------
+# per-pixel rays
+
+
+def _small_camera(model: str) -> CameraModel:
+    """The model's test intrinsics on a 160 x 120 image (the same field of view and lens)."""
+    i = np.array(INTRINSICS[model], dtype=np.float64)
+    i[:2] /= 8
+    i[2:4] = (i[2:4] + 0.5) / 8 - 0.5
+    return CameraModel(model, i, (160, 120))
+
+
+@pytest.mark.parametrize("model", ALL_MODELS)
+def test_camera_rays_are_the_unprojected_pixel_centres(model):
+    """supersample 1: (H, W, 3) float64 unit rays, v[y, x] = unproject((x, y)) exactly."""
+    cam = _small_camera(model)
+    v = np.asarray(camera_rays(cam))
+    assert v.shape == (120, 160, 3) and v.dtype == np.float64
+    ys, xs = np.mgrid[0:120, 0:160]
+    q = np.stack([xs, ys], -1).astype(np.float64)
+    ref, _ = unproject(jnp.asarray(q), cam.intrinsics, lensmodel=model)
+    np.testing.assert_allclose(v, np.asarray(ref), rtol=0, atol=RAY_TOL)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=-1), 1.0, rtol=0, atol=1e-12)
+    back = np.asarray(project(jnp.asarray(v), cam.intrinsics, lensmodel=model))
+    assert np.abs(back - q).max() < PX_TOL
+
+
+@pytest.mark.parametrize("model", ALL_MODELS)
+def test_camera_rays_supersampled_reproject_to_their_sub_pixel_positions(model):
+    """supersample s: (H s, W s, 3); ray [i, j] through ((j + 0.5) / s - 0.5, (i + 0.5) / s -
+    0.5) px (interpolated inside each pixel: to 3e-3 px on these 80 px focal lengths, 40 deg
+    half fields), so each pixel's s x s rays are centred on the pixel centre."""
+    cam = _small_camera(model)
+    s = 3
+    v = np.asarray(camera_rays(cam, supersample=s))
+    assert v.shape == (360, 480, 3) and v.dtype == np.float64
+    np.testing.assert_allclose(np.linalg.norm(v, axis=-1), 1.0, rtol=0, atol=1e-12)
+    i, j = np.mgrid[0:360, 0:480]
+    want = np.stack([(j + 0.5) / s - 0.5, (i + 0.5) / s - 0.5], -1)
+    q = np.asarray(project(jnp.asarray(v), cam.intrinsics, lensmodel=model))
+    assert np.abs(q - want).max() < 3e-3
+    centres = q.reshape(120, s, 160, s, 2).mean(axis=(1, 3))
+    ys, xs = np.mgrid[0:120, 0:160]
+    assert np.abs(centres - np.stack([xs, ys], -1)).max() < 3e-3
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, True, "4"])
+def test_camera_rays_rejects_a_bad_supersample(bad):
+    with pytest.raises(InputError, match="supersample"):
+        camera_rays(_small_camera("pinhole"), supersample=bad)

@@ -2,6 +2,7 @@
 calibrate loop, hand-eye through the synthetic world, determinism and bad input."""
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -18,14 +19,14 @@ from binjax.cli._synth_calib import add_synth_calib_parser
 from binjax.detect import detect
 from binjax.errors import InputError
 from binjax.io import read_cameramodel
+from binjax.synth import TARGET_SENSOR, Light, Sensor
 from binjax.synth._capture import synth_calib_capture
 from binjax.synth._rigs import rig
 from binjax.synth._robots import calibration_trajectory
 from binjax.synth._targets3d import (
     BLACK_ALBEDO,
     WHITE_ALBEDO,
-    Light,
-    camera_rays,
+    pixel_rays,
     render_albedo,
     shade,
     target_surface,
@@ -50,14 +51,15 @@ def _synth(argv) -> int:
 # ------------------------------------------------------------------ rendering
 
 
-def test_camera_rays_reproject_to_their_sub_pixel_positions():
+def test_pixel_rays_reproject_to_their_sub_pixel_positions():
     """Rays are interpolated from an exactly unprojected lattice: project() gives back the
-    sub-pixel positions to 3e-3 px for a strongly distorted lens (k1 = -0.25 at f = 130 px)."""
+    sub-pixel positions to 3e-3 px for a strongly distorted lens (k1 = -0.25 at f = 130 px),
+    grouped per pixel in row-major sub-pixel order."""
     cam = CameraModel(
         "opencv5", [130.0, 131.0, 80.3, 59.6, -0.25, 0.08, 1e-3, -1e-3, 0.0], (160, 120)
     )
     s = 3
-    rays = np.asarray(camera_rays(cam, supersample=s), dtype=np.float64)
+    rays = np.asarray(pixel_rays(cam, supersample=s), dtype=np.float64)
     off = (np.arange(s) + 0.5) / s - 0.5
     oy, ox = np.meshgrid(off, off, indexing="ij")
     ys, xs = np.meshgrid(np.arange(120), np.arange(160), indexing="ij")
@@ -87,7 +89,7 @@ def test_fronto_parallel_render_matches_exact_area_coverage(name):
     off = -np.asarray(surf.origin[0, :2], dtype=np.float64)
     T = np.eye(4)
     T[:3, 3] = [(-0.5 - cx) * Z / f + off[0], (-0.5 - cy) * Z / f + off[1], Z]
-    a = np.asarray(render_albedo(surf, camera_rays(cam), T), dtype=np.float64)
+    a = np.asarray(render_albedo(surf, pixel_rays(cam), T), dtype=np.float64)
     cover = (a - BLACK_ALBEDO) / (WHITE_ALBEDO - BLACK_ALBEDO)
     want = ref / 255.0
     inner = (slice(2, H - 2), slice(2, W - 2))  # the page's own last pixel may be partial
@@ -103,27 +105,80 @@ def test_fronto_parallel_render_matches_exact_area_coverage(name):
 def test_shade_noise_model_and_determinism():
     """Flat albedo: the image mean follows the light model, the variance shot + read noise
     (+ 1/12 quantisation), and the same key gives the same image."""
-    light = Light(gradient=0.0, blur_sigma_px=0.0, e_per_dn=10.0, read_noise_dn=2.0)
+    light = Light(flat_gradient=0.0)
+    sensor = dataclasses.replace(
+        TARGET_SENSOR, blur_sigma_px=0.0, full_well_e=10.0 * 255, read_noise_e=20.0
+    )  # 10 e-/DN, 2 DN read noise
+    assert sensor.e_per_dn == 10.0 and sensor.read_noise_dn == 2.0
     albedo = jnp.full((200, 200), 0.5, jnp.float32)
-    img = np.asarray(shade(jax.random.key(0), albedo, light=light), dtype=np.float64)
-    mean = light.dark_dn + light.level_dn * 0.5
-    var = mean / light.e_per_dn + light.read_noise_dn**2 + 1 / 12
+    img = np.asarray(shade(jax.random.key(0), albedo, light=light, sensor=sensor), np.float64)
+    mean = sensor.dark_dn + light.flat_level_dn * 0.5
+    var = mean / sensor.e_per_dn + sensor.read_noise_dn**2 + 1 / 12
     assert abs(img.mean() - mean) < 0.05
     assert abs(img.var() / var - 1) < 0.03  # 40000 samples: SE of the variance ~0.7 %
-    again = np.asarray(shade(jax.random.key(0), albedo, light=light))
+    again = np.asarray(shade(jax.random.key(0), albedo, light=light, sensor=sensor))
     np.testing.assert_array_equal(img, again)
-    assert not np.array_equal(img, np.asarray(shade(jax.random.key(1), albedo, light=light)))
+    other = shade(jax.random.key(1), albedo, light=light, sensor=sensor)
+    assert not np.array_equal(img, np.asarray(other))
 
 
 def test_render_vmaps_over_views():
     cam = CameraModel("opencv5", [100.0, 100.0, 39.5, 29.5, -0.1, 0.02, 0, 0, 0], (80, 60))
     surf = target_surface(CHESS)
-    rays = camera_rays(cam, supersample=2)
+    rays = pixel_rays(cam, supersample=2)
     traj = calibration_trajectory(jax.random.key(0), rig("stereo70"), CHESS, n=3)
     many = jax.vmap(render_albedo, in_axes=(None, None, 0))(surf, rays, traj.T_cam0_target)
     for v in range(3):
         one = render_albedo(surf, rays, traj.T_cam0_target[v])
         np.testing.assert_allclose(many[v], one, atol=1e-4)  # float32, fused differently
+
+
+def test_one_light_for_targets_and_bins():
+    """``binjax.synth.Light`` (the bin renderer's light) is the light of a calibration capture
+    too: its default reproduces the default capture byte for byte, a preset name works, a
+    brighter light (more gain) gives a brighter target image and a brighter bin, more power a
+    brighter bin, and ``noise=False`` turns the sensor noise off in both renderers."""
+    from binjax.synth import random_pile, render_stereo, scale_rig
+
+    key = jax.random.key(11)
+    kw = dict(n=1, supersample=1)
+
+    def calib(light=None):
+        extra = {} if light is None else {"light": light}
+        return synth_calib_capture(key, CHESS, **kw, **extra).images.astype(np.float64)
+
+    base = calib()
+    np.testing.assert_array_equal(calib(Light()), base)
+    np.testing.assert_array_equal(calib("default"), base)
+    bright = calib(Light(gain=1.25))
+    assert bright.mean() > base.mean() * 1.15  # 25 % more light: mean 88 -> 109 DN
+    loud = dataclasses.replace(TARGET_SENSOR, read_noise_e=2000.0)  # 100 DN read noise
+    quiet = synth_calib_capture(key, CHESS, **kw, light=Light(noise=False), sensor=loud).images
+    assert 0.5 < np.std(quiet - base) < 5  # base's own noise (~1-3 DN), not the 100 DN
+    np.testing.assert_array_equal(quiet, calib(Light(noise=False)))
+    with pytest.raises(InputError, match="unknown light"):
+        synth_calib_capture(key, CHESS, n=1, light="no_such_light")
+
+    r = scale_rig(rig("stereo70"), 0.25)
+    scene = random_pile(jax.random.key(2), n_objects=4)
+
+    def bin_image(light, k=0):
+        f = render_stereo(jax.random.key(k), scene, r, light=light)
+        return np.asarray(f.images, dtype=np.float64)
+
+    default = bin_image(Light())
+    np.testing.assert_array_equal(default, bin_image("default"))
+    assert bin_image(Light(gain=1.25)).mean() > default.mean() * 1.15
+    assert bin_image(Light(power=0.06)).mean() > default.mean() * 1.15
+    np.testing.assert_array_equal(
+        bin_image(Light(noise=False), 0), bin_image(Light(noise=False), 1)
+    )
+    assert not np.array_equal(bin_image(Light(), 0), bin_image(Light(), 1))
+
+
+def test_sensor_rejects_an_unknown_sampler():
+    with pytest.raises(InputError, match="sampler"):
+        Sensor(sampler="poisson")
 
 
 # ------------------------------------------------------------------ feature truth
@@ -175,12 +230,13 @@ def test_circle_cube_renders_three_faces_with_circles_where_projected():
     t = load_target("circle_cube_500mm")
     r = rig("fixed800")
     cam = r.cameras[0]
-    light = Light(gradient=0.0, blur_sigma_px=0.0, noise=False)
+    light = Light(flat_gradient=0.0, noise=False)
+    sensor = dataclasses.replace(TARGET_SENSOR, blur_sigma_px=0.0)
     surf = target_surface(t)
-    rays = camera_rays(cam)
+    rays = pixel_rays(cam)
     traj = calibration_trajectory(jax.random.key(5), r, t, n=2)
-    lo = light.dark_dn + light.level_dn * BLACK_ALBEDO
-    hi = light.dark_dn + light.level_dn * WHITE_ALBEDO
+    lo = sensor.dark_dn + light.flat_level_dn * BLACK_ALBEDO
+    hi = sensor.dark_dn + light.flat_level_dn * WHITE_ALBEDO
     per_face = t.cols * t.rows
     a0, b0 = t.face_offset_m()
     import equinox as eqx
@@ -192,7 +248,8 @@ def test_circle_cube_renders_three_faces_with_circles_where_projected():
         # background would mix its grey into the centroid: such circles are skipped).
         on_cube = np.asarray(render_albedo(white, rays, T)) > 0.9999
         img = np.asarray(render_albedo(surf, rays, T))
-        img = np.asarray(shade(jax.random.key(0), jnp.asarray(img), light=light), np.float64)
+        img = shade(jax.random.key(0), jnp.asarray(img), light=light, sensor=sensor)
+        img = np.asarray(img, np.float64)
         n_lab, lab, stats, _ = cv2.connectedComponentsWithStats(
             (img > (lo + hi) / 2).astype(np.uint8)
         )

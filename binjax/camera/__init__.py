@@ -16,6 +16,7 @@ from ..base import num_intrinsics as num_intrinsics
 from ._model import CameraModel as CameraModel
 from ._project import project as project
 from ._project import unproject as unproject
+from ._rays import camera_rays as camera_rays
 
 __all__ = [
     "LENSMODELS",
@@ -28,4 +29,5 @@ __all__ = [
     "CameraModel",
     "project",
     "unproject",
+    "camera_rays",
 ]

@@ -40,8 +40,7 @@ def run_synth_calib(args: argparse.Namespace) -> int:
     """
     import jax
 
-    from ..synth import ROBOTS, EncoderNoise, capture_files, synth_calib_capture
-    from ..synth._targets3d import Light  # TODO one Light
+    from ..synth import ROBOTS, EncoderNoise, Light, capture_files, synth_calib_capture
     from ..targets import load_target
     from ._outdir import prepare_outdir, write_outdir
 

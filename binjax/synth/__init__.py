@@ -12,6 +12,10 @@ Calibration captures (``synth_calib_capture``): a target of any ``calib_targets`
 the 3-D circle cube) seen by a rig from robot poses (``calibration_trajectory``: ``arm6`` or
 ``scara4``, with encoder noise), rendered with 4x4 supersampling through the same camera
 models, with the exact feature pixels as truth.
+
+Both renderers take the same ``Light`` (or a ``LIGHT_PRESETS`` name) and the same sensor model
+(``Sensor``: shot + read noise, black level, blur, 8-bit rounding); their rays are
+``binjax.camera.camera_rays``.
 """
 
 from .. import _jax  # noqa: F401
@@ -29,7 +33,6 @@ from ._pile import random_pile as random_pile
 from ._render import Frame as Frame
 from ._render import camera_poses as camera_poses
 from ._render import camera_rays as camera_rays
-from ._render import get_light as get_light
 from ._render import render_batch as render_batch
 from ._render import render_stereo as render_stereo
 from ._render import render_view as render_view
@@ -58,6 +61,7 @@ from ._scene import belt_003 as belt_003
 from ._scene import bin_000 as bin_000
 from ._scene import box_corners as box_corners
 from ._scene import check_cameras as check_cameras
+from ._scene import get_light as get_light
 from ._scene import make_light as make_light
 from ._scene import make_scene as make_scene
 from ._scene import object_heights as object_heights
@@ -66,6 +70,8 @@ from ._scene import remove_object as remove_object
 from ._scene import stack_scenes as stack_scenes
 from ._scene import top_face as top_face
 from ._scene import topmost as topmost
+from ._shading import TARGET_SENSOR as TARGET_SENSOR
+from ._shading import Sensor as Sensor
 from ._targets3d import TargetSurface as TargetSurface
 from ._targets3d import target_surface as target_surface
 
@@ -74,6 +80,7 @@ __all__ = [
     "LIGHT_PRESETS",
     "MATERIALS",
     "RIGS",
+    "TARGET_SENSOR",
     "TEXTURES",
     "BinScene",
     "BinSpec",
@@ -96,6 +103,7 @@ __all__ = [
     "Light",
     "Rig",
     "Scene",
+    "Sensor",
     "belt_003",
     "bin_000",
     "bin_frames",

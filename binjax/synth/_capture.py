@@ -22,9 +22,10 @@ from ..targets import Target, load_target
 from ._rigs import Rig
 from ._rigs import rig as get_rig
 from ._robots import EncoderNoise, Trajectory, add_encoder_noise, calibration_trajectory
-from ._targets3d import Light, camera_rays, render_albedo, shade, target_surface
+from ._scene import Light, get_light
+from ._shading import TARGET_SENSOR, Sensor
+from ._targets3d import DEFAULT_LIGHT, pixel_rays, render_albedo, shade, target_surface
 
-DEFAULT_LIGHT = Light()
 DEFAULT_ENCODER_NOISE = EncoderNoise()
 
 
@@ -40,8 +41,9 @@ class CalibCapture:
         images: (n, n_cams, H, W) uint8 grey images.
         q: (n, n_cams, N, 2) exact pixel of every target point (pixel-centre convention).
         visible: (n, n_cams, N) bool: in front of the camera and inside the image.
-        light: the ``Light``; encoder_noise: the ``EncoderNoise``; seed: the PRNG seed (or
-            None when a key was given).
+        light: the ``Light``; encoder_noise: the ``EncoderNoise``; supersample: sub-pixel
+            rays per pixel side; seed: the PRNG seed (or None when a key was given);
+            sensor: the ``Sensor``.
     """
 
     target: Target
@@ -55,6 +57,7 @@ class CalibCapture:
     encoder_noise: EncoderNoise
     supersample: int
     seed: int | None = None
+    sensor: Sensor = TARGET_SENSOR
 
 
 def feature_pixels(rig: Rig, target: Target, T_cam0_target: np.ndarray):
@@ -87,7 +90,8 @@ def synth_calib_capture(
     rig: str | Rig = "stereo70",
     robot: str = "arm6",
     n: int = 20,
-    light: Light = DEFAULT_LIGHT,
+    light: Light | str = DEFAULT_LIGHT,
+    sensor: Sensor = TARGET_SENSOR,
     encoder_noise: EncoderNoise = DEFAULT_ENCODER_NOISE,
     supersample: int = 4,
     progress: bool = False,
@@ -103,7 +107,11 @@ def synth_calib_capture(
             eye-to-hand, target on the flange), or a ``Rig``.
         robot: ``"arm6"`` or ``"scara4"`` (see ``calibration_trajectory``).
         n: number of views.
-        light: illumination and sensor noise; encoder_noise: the robot's reporting noise.
+        light: a ``binjax.synth.Light`` (or a ``LIGHT_PRESETS`` name): the target is lit
+            evenly at ``flat_level_dn * gain`` DN for albedo 1, with ``flat_gradient``;
+            ``noise`` False turns the sensor noise off.
+        sensor: the cameras' ``Sensor`` (default ``TARGET_SENSOR``).
+        encoder_noise: the robot's reporting noise.
         supersample: sub-pixel rays per pixel side (anti-aliasing).
         progress: a tqdm bar on stderr while rendering.
         seed: recorded in the truth (``capture_truth``) only.
@@ -112,8 +120,9 @@ def synth_calib_capture(
         A ``CalibCapture``.
 
     Raises:
-        InputError: unknown rig / robot / target, n < 1.
+        InputError: unknown rig / robot / target / light, n < 1.
     """
+    light = get_light(light)
     try:
         t = load_target(target)
     except Exception as e:  # TargetError and friends: say which target
@@ -138,13 +147,13 @@ def synth_calib_capture(
                    file=sys.stderr)  # fmt: skip
     per_cam = []
     for k, cam in enumerate(rig.cameras):
-        rays = camera_rays(cam, supersample=supersample)
+        rays = pixel_rays(cam, supersample=supersample)
         T_ck_c0 = np.asarray(T_from_rt(cam.rt_cam_ref))
         imgs = []
         for v in range(n):
             albedo = render_albedo(surface, rays, T_ck_c0 @ traj.T_cam0_target[v])
             kv = jax.random.fold_in(jax.random.fold_in(k_img, v), k)
-            imgs.append(np.asarray(shade(kv, albedo, light=light)))
+            imgs.append(np.asarray(shade(kv, albedo, light=light, sensor=sensor)))
             if bar is not None:
                 bar.update(1)
         per_cam.append(np.stack(imgs))
@@ -153,7 +162,21 @@ def synth_calib_capture(
         bar.close()
     images = np.stack(per_cam, axis=1)
     return CalibCapture(t, rig, traj, reported, images, q, visible, light, encoder_noise,
-                        supersample, seed)  # fmt: skip
+                        supersample, seed, sensor)  # fmt: skip
+
+
+def _light_truth(light: Light, sensor: Sensor) -> dict:
+    """truth.json's ``light``: the target's illumination and the sensor, in DN."""
+    return {
+        "level_dn": float(light.flat_level_dn * light.gain),
+        "gradient": light.flat_gradient,
+        "gradient_angle_rad": light.flat_gradient_angle_rad,
+        "dark_dn": float(sensor.dark_dn),
+        "blur_sigma_px": float(sensor.blur_sigma_px),
+        "e_per_dn": float(sensor.e_per_dn),
+        "read_noise_dn": float(sensor.read_noise_dn),
+        "noise": light.noise,
+    }
 
 
 def _mat(T) -> list:
@@ -165,11 +188,14 @@ def capture_truth(cap: CalibCapture) -> dict:
 
     Keys: ``rig`` (name, mount, cameras with lensmodel / intrinsics / imagersize /
     rt_cam_ref, baseline_m), ``mode``, ``robot``, the fixed transforms (``T_flange_cam0`` or
-    ``T_base_cam0``; ``T_base_target`` or ``T_flange_target``), ``target``, ``light``,
-    ``encoder_noise`` (model and sigmas), ``seed``, and ``frames``: per view ``index``, the file
-    names, ``T_base_flange`` (true), ``T_base_flange_reported`` (what NNNN-flange.txt holds),
-    ``T_base_cam0``, ``T_cam0_target``, ``T_base_target``, and per camera ``q`` (N, 2) with
-    ``visible`` (N,) for every target point in ``target.points`` order.
+    ``T_base_cam0``; ``T_base_target`` or ``T_flange_target``), ``target``, ``light`` (the
+    target's illumination and the sensor in DN: ``level_dn``, ``gradient``,
+    ``gradient_angle_rad``, ``dark_dn``, ``blur_sigma_px``, ``e_per_dn``, ``read_noise_dn``,
+    ``noise``), ``encoder_noise`` (model and sigmas), ``seed``, and ``frames``: per view
+    ``index``, the file names, ``T_base_flange`` (true), ``T_base_flange_reported`` (what
+    NNNN-flange.txt holds), ``T_base_cam0``, ``T_cam0_target``, ``T_base_target``, and per
+    camera ``q`` (N, 2) with ``visible`` (N,) for every target point in ``target.points``
+    order.
     """
     tr = cap.trajectory
     eih = tr.mode == "eye-in-hand"
@@ -218,7 +244,7 @@ def capture_truth(cap: CalibCapture) -> dict:
         "mode": tr.mode,
         ("T_flange_cam0" if eih else "T_base_cam0"): _mat(tr.T_mount_cam0),
         ("T_base_target" if eih else "T_flange_target"): _mat(tr.T_anchor_target),
-        "light": cap.light.to_dict(),
+        "light": _light_truth(cap.light, cap.sensor),
         "supersample": cap.supersample,
         "encoder_noise": {
             "model": "arm6: T_reported = T_true @ T_from_rt([dr, dt]), dr ~ N(0, rot_deg^2),"

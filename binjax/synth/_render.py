@@ -1,17 +1,18 @@
 """A pure-JAX ray caster for bins of boxes, through binjax's own camera models.
 
-Every pixel's ray is the camera model's own ``unproject`` of the pixel centre (distortion
-included, computed once per camera in float64 and cached), so a rendered image and a
-calibration of it agree. The scene is moved into the camera frame once; each pixel is then
-tested against the bin (an analytic open-top box: inner floor and walls, rim, table) and
-against every box with the slab method, unrolled over the (few) boxes so that XLA fuses the
-whole per-pixel program into one loop. Shadow rays from each hit point to the light are
-tested against the boxes and, analytically, the bin walls.
+Every pixel's ray is the camera model's own ``unproject`` of the pixel centre
+(``binjax.camera.camera_rays``: distortion included, float64, cached per camera), so a
+rendered image and a calibration of it agree. The scene is moved into the camera frame once;
+each pixel is then tested against the bin (an analytic open-top box: inner floor and walls,
+rim, table) and against every box with the slab method, unrolled over the (few) boxes so that
+XLA fuses the whole per-pixel program into one loop. Shadow rays from each hit point to the
+light are tested against the boxes and, analytically, the bin walls.
 
 Shading (see ``Light``): ``gain * (albedo * texture * (power * max(n.l, 0) / r^2 * lit *
 uneven + ambient) + specular * power / r^2 * max(n.h, 0)^shininess * lit)``, ``r`` the
-distance to the point light (m), ``lit`` 0 in shadow. Then the sensor (``sensor``): blur,
-shot and read noise, 8-bit rounding.
+distance to the point light (m), ``lit`` 0 in shadow. Then the sensor (``Sensor``,
+``sensor_image``: the one sensor model of ``binjax.synth``): blur, shot and read noise, 8-bit
+rounding.
 """
 
 from typing import NamedTuple
@@ -20,21 +21,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..camera import CameraModel, unproject
+from ..camera import CameraModel
+from ..camera import camera_rays as _camera_rays
 from ..lie import T_from_rt
 from ._scene import (
     FACE_FLOOR,
     FACE_NONE,
     FACE_RIM,
     FACE_TABLE,
-    LIGHT_PRESETS,
     PLAIN,
     Light,
     Scene,
     check_cameras,
-    make_light,
+    get_light,
 )
-from ._shading import sensor, texture_factor
+from ._shading import Sensor, sensor_image, texture_factor
 
 
 class Frame(NamedTuple):
@@ -63,20 +64,13 @@ _RAYS: dict = {}
 
 
 def camera_rays(camera: CameraModel, *, dtype=jnp.float32) -> np.ndarray:
-    """Unit observation rays of every pixel centre, (H, W, 3), in the camera frame.
-
-    ``binjax.camera.unproject`` of pixel ``(x, y)`` at ``[y, x]`` (float64, then cast to
-    ``dtype``); cached per camera model and dtype (numpy array).
-    """
+    """The renderer's rays: ``binjax.camera.camera_rays(camera)`` (H, W, 3; pixel ``(x, y)``
+    at ``[y, x]``, unit, camera frame) cast to ``dtype``, cached per camera model and dtype
+    (numpy array)."""
     dt = np.dtype(dtype)
     k = (camera.lensmodel, np.asarray(camera.intrinsics).tobytes(), camera.imagersize, dt.name)
     if k not in _RAYS:
-        W, H = camera.imagersize
-        q = np.stack(np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), -1)
-        v, _ = jax.jit(unproject, static_argnames=("lensmodel",))(
-            jnp.asarray(q), camera.intrinsics, lensmodel=camera.lensmodel
-        )
-        _RAYS[k] = np.asarray(v, dtype=dt)
+        _RAYS[k] = np.asarray(_camera_rays(camera), dtype=dt)
     return _RAYS[k]
 
 
@@ -198,14 +192,15 @@ def render_view(
     Args:
         key: PRNG key of the sensor noise (the image is a deterministic function of it).
         scene: one Scene (base frame, m).
-        light: one Light (bin frame, m).
-        rays_cam: (..., 3) unit rays in the camera frame (``camera_rays``; any batch shape,
-            e.g. (H, W) for an image or (N,) for chosen pixels).
+        light: one Light (its point light, bin frame, m; ``light.noise`` False: no noise).
+        rays_cam: (..., 3) unit rays in the camera frame (``binjax.camera.camera_rays``; any
+            batch shape, e.g. (H, W) for an image or (N,) for chosen pixels).
         T_base_cam: (4, 4) float64 camera pose in the base frame (m).
         color: RGB (3 channels) instead of monochrome (luminance of the albedo).
-        noise: shot and read noise (off: the image is the rounded radiance).
+        noise: shot and read noise (off, or ``light.noise`` off: the rounded radiance).
         blur_px: Gaussian blur sigma (px) before the noise; needs (H, W) rays (static).
-        full_well_e, read_noise_e: sensor electrons at full scale, read noise (e-).
+        full_well_e, read_noise_e: sensor electrons at full scale, read noise (e-). The
+            sensor is ``Sensor(full_well_e, read_noise_e, blur_sigma_px=blur_px)``.
         dtype: float32 (default, fast) or float64 for the geometry (depth exact to ~1e-12 m).
 
     Returns:
@@ -408,9 +403,8 @@ def render_view(
         lum = alb @ jnp.array([0.299, 0.587, 0.114], dt)
         rad = gain * (lum * tex * E + spec)
     rad = jnp.where(hit_any if not color else hit_any[..., None], rad, 0.0)
-    image = sensor(
-        key, rad, noise=noise, full_well_e=full_well_e, read_noise_e=read_noise_e, blur_px=blur_px
-    )
+    cam_sensor = Sensor(full_well_e=full_well_e, read_noise_e=read_noise_e, blur_sigma_px=blur_px)
+    image = sensor_image(key, rad, cam_sensor, noise=noise and light.noise, full_scale=1.0)
     return dict(
         image=image,
         depth=depth,
@@ -440,17 +434,6 @@ def _render_cams(key, scene, light, rays, T_base_cams, *, color, noise, blur_px,
 
 
 _render_cams_jit = jax.jit(_render_cams, static_argnames=("color", "noise", "blur_px", "dtype"))
-
-
-def get_light(light) -> Light:
-    """A Light from a preset name (``LIGHT_PRESETS``) or a Light (returned as is)."""
-    from ..errors import InputError
-
-    if isinstance(light, Light):
-        return light
-    if light not in LIGHT_PRESETS:
-        raise InputError(f"unknown light {light!r}; choose one of {sorted(LIGHT_PRESETS)}")
-    return make_light(**LIGHT_PRESETS[light])
 
 
 def _is_tracer(x) -> bool:
@@ -487,7 +470,7 @@ def render_stereo(
         T_base_mount: (4, 4) the flange pose for eye-in-hand rigs (default ``view_pose``),
             ignored (identity) for fixed rigs.
         light: a preset name (``LIGHT_PRESETS``) or a ``Light``.
-        noise: shot and read noise.
+        noise: shot and read noise (also off when ``light.noise`` is).
         depth: return depth maps (else ``Frame.depth`` is None).
         blur_px: Gaussian blur sigma (px), 0 = none.
         color: RGB images (default ``rig.color``).

@@ -333,16 +333,33 @@ def check_cameras(scene: Scene, T_base_cams) -> None:
 
 
 class Light(eqx.Module):
-    """A point light, ambient light and the sensor exposure (see ``LIGHT_PRESETS``).
+    """The light of every synthetic capture, and the exposure (see ``LIGHT_PRESETS``).
 
-    Fields:
+    One Light serves every renderer: ``render_view`` / ``render_stereo`` / ``render_batch``
+    (bins, conveyor belts) and ``synth_calib_capture`` (calibration targets). Each reads the
+    fields of its illumination model:
+
+    Bin and belt scenes: a point light, ambient light and the exposure:
         p_bin: (3,) light position in the bin frame (m).
         power: radiant intensity scale: irradiance = power * cos / r^2 (r in m).
         ambient: ambient irradiance (same units as power / r^2).
         specular: added to every object's own specular reflectance (0 = only the objects'
             own lobes, e.g. plastic and metal sheets; wooden blocks are matte).
-        gain: exposure: pixel value = gain * radiance (1.0 = full scale).
         gradient: (2,) uneven lighting: irradiance times (1 + g . (x, y)_bin / 0.1 m).
+    Calibration targets (static floats): an even light with a linear gradient across the image,
+        flat_level_dn: DN of albedo 1 at the image centre at gain 1.
+        flat_gradient: relative change from the image centre to the edge along
+            ``flat_gradient_angle_rad`` (image x towards y): ``L = level (1 + g r)``, r the
+            projection of ``(q - centre) / (W / 2)`` on that direction.
+    Both:
+        gain: exposure: bins, pixel value = gain * radiance (1.0 = full scale); targets,
+            ``level = flat_level_dn * gain``.
+        noise: False renders without shot and read noise (still quantised; static).
+
+    ``Light(...)`` takes every field as a keyword (plain numbers; the bin fields become
+    float64 arrays); the defaults are the ``"default"`` preset and the calibration captures'
+    230 DN with a 15 % gradient. The sensor (noise levels, black level, blur) is a ``Sensor``.
+    Raises InputError if ``p_bin`` / ``gradient`` do not end in 3 / 2 values.
     """
 
     p_bin: Float[Array, " 3"]
@@ -351,19 +368,48 @@ class Light(eqx.Module):
     specular: Float[Array, ""]
     gain: Float[Array, ""]
     gradient: Float[Array, " 2"]
+    flat_level_dn: float = eqx.field(static=True)
+    flat_gradient: float = eqx.field(static=True)
+    flat_gradient_angle_rad: float = eqx.field(static=True)
+    noise: bool = eqx.field(static=True)
+
+    def __init__(self, p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06, specular=0.0,
+                 gain=1.0, gradient=(0.0, 0.0), *, flat_level_dn=230.0, flat_gradient=0.15,
+                 flat_gradient_angle_rad=0.5, noise=True):  # fmt: skip
+        f = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
+        self.p_bin, self.power, self.ambient = f(p_bin), f(power), f(ambient)
+        self.specular, self.gain, self.gradient = f(specular), f(gain), f(gradient)
+        if self.p_bin.shape[-1:] != (3,) or self.gradient.shape[-1:] != (2,):
+            raise InputError(
+                f"Light: p_bin must be (3,) m and gradient (2,) per 0.1 m along bin x, y; got"
+                f" shapes {self.p_bin.shape}, {self.gradient.shape} (a calibration target's"
+                " image gradient is flat_gradient)"
+            )
+        self.flat_level_dn = float(flat_level_dn)
+        self.flat_gradient = float(flat_gradient)
+        self.flat_gradient_angle_rad = float(flat_gradient_angle_rad)
+        self.noise = bool(noise)
 
 
-def make_light(*, p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06, specular=0.0,
-               gain=1.0, gradient=(0.0, 0.0)) -> Light:  # fmt: skip
-    """A :class:`Light` from plain numbers (float64; see ``Light`` for each field).
+def make_light(**fields) -> Light:
+    """``Light(**fields)``: a :class:`Light` from plain numbers (float64), keywords only.
 
     Args:
-        p_bin: (3,) light position in the bin frame (m).
-        power, ambient, specular, gain: scalars (see ``Light``).
-        gradient: (2,) uneven-lighting gradient per 0.1 m along bin x, y.
+        fields: any of ``Light``'s fields, e.g. ``p_bin`` (3,) in the bin frame (m),
+            ``power``, ``ambient``, ``specular``, ``gain``, ``gradient`` (2,) per 0.1 m.
     """
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
-    return Light(f(p_bin), f(power), f(ambient), f(specular), f(gain), f(gradient))
+    return Light(**fields)
+
+
+def get_light(light) -> Light:
+    """A Light from a preset name (``LIGHT_PRESETS``) or a Light (returned as is)."""
+    if isinstance(light, Light):
+        return light
+    if not isinstance(light, str) or light not in LIGHT_PRESETS:
+        raise InputError(
+            f"unknown light {light!r}; give a binjax.synth.Light or one of {sorted(LIGHT_PRESETS)}"
+        )
+    return make_light(**LIGHT_PRESETS[light])
 
 
 # Presets. "default": a point light 260 mm above the bin floor, near the axis (the papers'

@@ -1,5 +1,5 @@
-"""Procedural textures and the sensor model (float32 image processing unless the caller's
-dtype is float64).
+"""Procedural textures and the sensor model (``Sensor``, ``sensor_image``: the one sensor of
+every synthetic image; float32 image processing unless the caller's dtype is float64).
 
 Textures are functions of a hit point's coordinates in its object frame (m), so a texture
 moves with its box: wood grain (rings about an axis along the box's length), printed text
@@ -7,9 +7,14 @@ moves with its box: wood grain (rings about an axis along the box's length), pri
 (``random``: blob texture SIFT finds features in) and plain.
 """
 
+import dataclasses
+import math
+
 import jax
 import jax.numpy as jnp
 
+from ..errors import InputError
+from ..segment import gaussian_blur
 from ._scene import CARDBOARD, CLOTH, METAL, PAPER, PLAIN, PLASTIC, RANDOM, WOOD
 
 
@@ -104,26 +109,6 @@ def texture_factor(code, used, p_obj, face, params, seed):
     return out
 
 
-def gaussian_blur(img, sigma_px: float):
-    """Separable Gaussian blur of (H, W[, C]) with edge replication (sigma static, px)."""
-    r = max(1, int(round(3 * sigma_px)))
-    x = jnp.arange(-r, r + 1, dtype=img.dtype)
-    w = jnp.exp(-0.5 * (x / sigma_px) ** 2)
-    w = w / w.sum()
-
-    def conv1(a, axis):
-        pad = [(0, 0)] * a.ndim
-        pad[axis] = (r, r)
-        a = jnp.pad(a, pad, mode="edge")
-        n = a.shape[axis] - 2 * r
-        acc = 0.0
-        for i in range(2 * r + 1):
-            acc = acc + w[i] * jax.lax.slice_in_dim(a, i, i + n, axis=axis)
-        return acc
-
-    return conv1(conv1(img, 0), 1)
-
-
 def _approx_normal(key, shape, dtype):
     """Standard normal draws, approximated by the sum of the four bytes of one random 32-bit
     word (Irwin-Hall of 4, mean 0, variance 1; tails cut at +-3.5 sigma): a quarter of the
@@ -134,35 +119,104 @@ def _approx_normal(key, shape, dtype):
     return (s.astype(dtype) - 510.0) * (1.0 / 147.8).__float__()
 
 
-def sensor(key, radiance, *, noise=True, full_well_e=6000.0, read_noise_e=8.0, blur_px=0.0):
-    """Radiance (1.0 = full scale) -> 8-bit pixels: optional blur, shot + read noise, clip.
+SAMPLERS = ("irwin_hall", "normal")
 
-    Shot noise is Poisson in electrons, drawn as a Gaussian of variance ``e`` (plus the read
-    noise variance); the values are then rounded to 0..255 (uint8).
+
+@dataclasses.dataclass(frozen=True)
+class Sensor:
+    """The 8-bit camera sensor of every synthetic image (``sensor_image`` applies it).
+
+    Fields:
+        full_well_e: electrons at full scale (255 DN); shot noise is Poisson in electrons.
+        read_noise_e: read noise, electrons (1 sigma).
+        dark_dn: black level added to every pixel before the noise (DN).
+        blur_sigma_px: Gaussian blur (px, 0 = none) before the noise (optics and pixel
+            crosstalk), ``binjax.segment.gaussian_blur`` with replicated edges and
+            ``ksize = 2 max(1, ceil(3 sigma)) + 1``.
+        sampler: how the noise is drawn: ``"irwin_hall"`` (one fast approximate normal of the
+            summed shot + read variance, in electrons: the bin renderer's) or ``"normal"``
+            (``jax.random.normal``, shot and read noise drawn apart, in DN: the target
+            captures'). The same model; each keeps its renderer's images byte for byte.
+
+    The defaults are the bin cameras' (``render_view``); ``TARGET_SENSOR`` is the
+    calibration captures' (20 e-/DN, 1 DN read noise, 4 DN black level, 0.6 px blur).
+    """
+
+    full_well_e: float = 6000.0
+    read_noise_e: float = 8.0
+    dark_dn: float = 0.0
+    blur_sigma_px: float = 0.0
+    sampler: str = "irwin_hall"
+
+    def __post_init__(self):
+        if self.sampler not in SAMPLERS:
+            raise InputError(f"unknown sensor sampler {self.sampler!r}; choose one of {SAMPLERS}")
+
+    @property
+    def e_per_dn(self) -> float:
+        """Electrons per DN (``full_well_e / 255``): shot-noise variance ``signal / e_per_dn``
+        (DN^2)."""
+        return self.full_well_e / 255.0
+
+    @property
+    def read_noise_dn(self) -> float:
+        """Read noise in DN (1 sigma)."""
+        return self.read_noise_e / self.e_per_dn
+
+
+TARGET_SENSOR = Sensor(
+    full_well_e=5100.0, read_noise_e=20.0, dark_dn=4.0, blur_sigma_px=0.6, sampler="normal"
+)
+
+
+def sensor_image(key, signal, sensor: Sensor = Sensor(), *, noise=True, full_scale=1.0):
+    """Signal -> 8-bit pixels through ``sensor``: blur, black level, shot + read noise, rounding.
+
+    The one sensor model of ``binjax.synth``: ``DN = round(clip(blur(signal) 255 / full_scale +
+    dark_dn + n, 0, 255))`` with ``n ~ N(0, DN / e_per_dn + read_noise_dn^2)`` (shot noise
+    drawn as a Gaussian of the Poisson variance). float32 unless ``signal`` is float64.
 
     Args:
-        key: PRNG key (used only when ``noise``).
-        radiance: (H, W) or (H, W, 3) float.
-        noise: add shot and read noise.
-        full_well_e: electrons at full scale.
-        read_noise_e: read noise (electrons, 1 sigma).
-        blur_px: Gaussian blur sigma (px), 0 = none (static).
+        key: PRNG key (used only with ``noise``); the same key gives the same image.
+        signal: (H, W) or (H, W, 3) float; ``full_scale`` is the signal of 255 DN.
+        sensor: the ``Sensor``.
+        noise: add shot and read noise (off: the image is only rounded).
+        full_scale: 1.0 for radiance (the bin renderer), 255.0 for DN (target captures).
+            Static, like ``sensor.blur_sigma_px`` and ``sensor.sampler``.
+
+    Returns:
+        (H, W[, 3]) uint8.
     """
-    v = radiance
-    if blur_px > 0:
-        v = gaussian_blur(v, blur_px)
+    v = signal
+    if sensor.blur_sigma_px > 0:
+        r = max(1, math.ceil(3 * sensor.blur_sigma_px))
+        v = gaussian_blur(v, ksize=2 * r + 1, sigma=sensor.blur_sigma_px, border="replicate",
+                          dtype=v.dtype)  # fmt: skip
+    if sensor.dark_dn:
+        v = v + sensor.dark_dn * (full_scale / 255.0)
     if noise:
-        e = jnp.maximum(v, 0.0) * full_well_e
-        sd = jnp.sqrt(e + read_noise_e**2)
-        e = e + sd * _approx_normal(key, v.shape, v.dtype)
-        v = e / full_well_e
-    return jnp.clip(jnp.round(v * 255.0), 0, 255).astype(jnp.uint8)
+        e_per_unit = sensor.full_well_e / full_scale  # electrons per unit of signal
+        if sensor.sampler == "irwin_hall":
+            e = jnp.maximum(v, 0.0) * e_per_unit
+            sd = jnp.sqrt(e + sensor.read_noise_e**2)
+            e = e + sd * _approx_normal(key, v.shape, v.dtype)
+            v = e / e_per_unit
+        else:
+            k1, k2 = jax.random.split(key)
+            shot = jnp.sqrt(jnp.maximum(v, 0) / e_per_unit)
+            v = v + shot * jax.random.normal(k1, v.shape, v.dtype)
+            v = v + (sensor.read_noise_e / e_per_unit) * jax.random.normal(k2, v.shape, v.dtype)
+    scale = 255.0 / full_scale
+    if scale != 1.0:
+        v = v * scale
+    return jnp.clip(jnp.round(v), 0, 255).astype(jnp.uint8)
 
 
 __all__ = [
     "texture_factor",
-    "sensor",
-    "gaussian_blur",
+    "Sensor",
+    "TARGET_SENSOR",
+    "sensor_image",
     "WOOD",
     "PAPER",
     "CARDBOARD",

@@ -1,16 +1,17 @@
 """Calibration targets rendered through binjax's camera models (ray casting, pure JAX).
 
-Every camera pixel is split into ``s x s`` sub-pixel rays (``camera_rays``: ``unproject``
-once per camera, distortion included). A view casts them onto the target's surface patches
-(one plane for a flat target, three faces for the circle cube), maps each hit to the printed
-page and samples the page's albedo bilinearly from a fine, area-anti-aliased raster of the
-page (``binjax.targets.render_image``). The pixel value is the mean over its sub-pixel rays,
-i.e. a box filter over the pixel: a symmetric filter, so edges and corners are not shifted.
-``shade`` turns albedo into an 8-bit image: illumination gradient, optional Gaussian blur,
-shot + read noise, quantisation. Frames and units: ``docs/conventions.md``.
+Every camera pixel is split into ``s x s`` sub-pixel rays (``pixel_rays``:
+``binjax.camera.camera_rays``, distortion included). A view casts them onto the target's
+surface patches (one plane for a flat target, three faces for the circle cube), maps each hit
+to the printed page and samples the page's albedo bilinearly from a fine, area-anti-aliased
+raster of the page (``binjax.targets.render_image``). The pixel value is the mean over its
+sub-pixel rays, i.e. a box filter over the pixel: a symmetric filter, so edges and corners
+are not shifted.
+``shade`` turns albedo into an 8-bit image: the ``Light``'s even illumination with its
+gradient, then the ``Sensor`` (``sensor_image``: blur, black level, shot + read noise,
+quantisation). Frames and units: ``docs/conventions.md``.
 """
 
-import dataclasses
 import math
 
 import equinox as eqx
@@ -20,9 +21,11 @@ import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray, UInt8
 
 from .. import _jax  # noqa: F401
-from ..camera import CameraModel, unproject
+from ..camera import CameraModel, camera_rays
 from ..errors import InputError
 from ..targets import CUBE_FACES, Target, load_target, render_image
+from ._scene import Light
+from ._shading import TARGET_SENSOR, Sensor, sensor_image
 
 # Printed albedo of black ink and white paper, and of whatever lies behind the target.
 BLACK_ALBEDO = 0.05
@@ -145,45 +148,24 @@ def outline_points(target: Target | str) -> np.ndarray:
     return np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0], [lo[0], hi[1], 0]])
 
 
-def camera_rays(camera: CameraModel, *, supersample: int = 4) -> Float[Array, "H W S 3"]:
-    """Unit sub-pixel rays of a camera, in its own frame (float32), computed once per camera.
+def pixel_rays(camera: CameraModel, *, supersample: int = 4) -> Float[Array, "H W S 3"]:
+    """``binjax.camera.camera_rays(camera, supersample=s)`` grouped per pixel, float32.
 
     Args:
-        camera: the camera (``imagersize`` (W, H), lens model, intrinsics; its pose is not used).
-        supersample: ``s``: an ``s x s`` grid of rays per pixel at offsets
-            ``(k + 0.5) / s - 0.5`` px about the pixel centre (pixel-centre convention).
+        camera: the camera (its pose is not used); supersample: ``s`` rays per pixel side.
 
     Returns:
-        (H, W, s*s, 3) float32 unit directions (x right, y down, z forward), from
-        ``binjax.camera.unproject`` in float64.
+        (H, W, s*s, 3) float32 unit directions (camera frame): pixel ``(x, y)``'s rays at
+        ``[y, x]``, its ``s x s`` sub-pixel offsets ``(k + 0.5) / s - 0.5`` px row-major
+        (y, then x). Raises InputError if ``supersample`` is not an integer >= 1.
     """
-    if not isinstance(supersample, int) or isinstance(supersample, bool) or supersample < 1:
-        raise InputError(f"supersample must be an integer >= 1, got {supersample!r}")
     W, H = camera.imagersize
     s = supersample
-    intr, lm = camera.intrinsics, camera.lensmodel
-    # Unproject the pixel-corner lattice (H+1, W+1) exactly, then interpolate the normalised
-    # image coordinates (x/z, y/z) bilinearly inside each pixel: the lens map is smooth, so
-    # the interpolation error is far below 1e-4 px (tests/test_synth_calib.py checks it).
-    ys, xs = np.arange(H + 1) - 0.5, np.arange(W + 1) - 0.5
-    gy, gx = np.meshgrid(ys, xs, indexing="ij")
-    v, _ = jax.jit(lambda q: unproject(q, intr, lensmodel=lm))(jnp.stack([gx, gy], -1))
-    m = v[..., :2] / v[..., 2:3]  # (H+1, W+1, 2)
-    f = (np.arange(s) + 0.5) / s  # sub-pixel offsets from the pixel's top-left corner
-    fy, fx = np.meshgrid(f, f, indexing="ij")
-    fx, fy = jnp.asarray(fx.ravel())[:, None], jnp.asarray(fy.ravel())[:, None]
-    m00, m01 = m[:-1, :-1, None], m[:-1, 1:, None]
-    m10, m11 = m[1:, :-1, None], m[1:, 1:, None]
-    mm = (m00 * (1 - fx) + m01 * fx) * (1 - fy) + (m10 * (1 - fx) + m11 * fx) * fy
-    if lm == "fisheye":  # beyond 90 deg x/z is not usable; interpolate directions instead
-        d = v[..., None, :]
-        d = (d[:-1, :-1] * (1 - fx[..., None]) + d[:-1, 1:] * fx[..., None]) * (
-            1 - fy[..., None]
-        ) + (d[1:, :-1] * (1 - fx[..., None]) + d[1:, 1:] * fx[..., None]) * fy[..., None]
-    else:
-        d = jnp.concatenate([mm, jnp.ones_like(mm[..., :1])], axis=-1)
-    d = d / jnp.linalg.norm(d, axis=-1, keepdims=True)
-    return d.astype(jnp.float32)
+    v = camera_rays(camera, supersample=s)
+    if s == 1:
+        return v.astype(jnp.float32)[:, :, None, :]
+    v = v.reshape(H, s, W, s, 3).astype(jnp.float32)
+    return v.transpose(0, 2, 1, 3, 4).reshape(H, W, s * s, 3)
 
 
 def _bilinear(tex: Float[Array, "h w"], x: Float[Array, "..."], y: Float[Array, "..."]):
@@ -207,7 +189,7 @@ def render_albedo(
 
     Args:
         surface: ``target_surface(target)``.
-        rays: ``camera_rays(camera)`` (H, W, S, 3), camera frame.
+        rays: ``pixel_rays(camera)`` (H, W, S, 3), camera frame.
         T_cam_target: (4, 4) maps target-frame points into this camera (m).
 
     Returns:
@@ -245,76 +227,38 @@ def render_albedo(
     return jnp.mean(val, axis=-1)
 
 
-@dataclasses.dataclass(frozen=True)
-class Light:
-    """Illumination and sensor model (digital numbers, DN, of an 8-bit sensor).
-
-    Fields:
-        level_dn: DN of albedo 1 at the image centre.
-        gradient: relative illumination change from the image centre to the edge along
-            ``gradient_angle_rad`` (image x towards y): ``L = level (1 + gradient r)``,
-            r = projection of ``(q - centre) / (W / 2)`` on that direction.
-        gradient_angle_rad: direction of the gradient in the image.
-        dark_dn: offset added to every pixel (DN).
-        blur_sigma_px: Gaussian blur (px, 0 = none) applied before the noise.
-        e_per_dn: electrons per DN: shot noise variance ``signal_dn / e_per_dn`` (DN^2).
-        read_noise_dn: read noise standard deviation (DN).
-        noise: False turns shot and read noise off (the image is still quantised).
-    """
-
-    level_dn: float = 230.0
-    gradient: float = 0.15
-    gradient_angle_rad: float = 0.5
-    dark_dn: float = 4.0
-    blur_sigma_px: float = 0.6
-    e_per_dn: float = 20.0
-    read_noise_dn: float = 1.0
-    noise: bool = True
-
-    def to_dict(self) -> dict:
-        """The fields as a JSON-ready dict."""
-        return dataclasses.asdict(self)
-
-
-def _gauss_blur(img: Float[Array, "H W"], sigma: float) -> Float[Array, "H W"]:
-    r = max(1, int(math.ceil(3 * sigma)))
-    x = np.arange(-r, r + 1, dtype=np.float64)
-    k = np.exp(-0.5 * (x / sigma) ** 2)
-    k = jnp.asarray(k / k.sum(), dtype=img.dtype)
-    pad = jnp.pad(img, ((r, r), (r, r)), mode="edge")
-    tmp = jax.vmap(lambda row: jnp.convolve(row, k, mode="valid"))(pad)
-    return jax.vmap(lambda col: jnp.convolve(col, k, mode="valid"), in_axes=1, out_axes=1)(tmp)
+DEFAULT_LIGHT = Light()
 
 
 def shade(
-    key: PRNGKeyArray, albedo: Float[Array, "H W"], *, light: Light = Light()
+    key: PRNGKeyArray,
+    albedo: Float[Array, "H W"],
+    *,
+    light: Light = DEFAULT_LIGHT,
+    sensor: Sensor = TARGET_SENSOR,
 ) -> UInt8[Array, "H W"]:
-    """Light, blur, add sensor noise to and quantise an albedo image (``render_albedo``).
+    """Light an albedo image (``render_albedo``) and take it through the sensor.
 
     Args:
         key: PRNG key of the noise (the same key gives the same image).
         albedo: (H, W) 0..1.
-        light: the illumination / sensor model (``Light``).
+        light: the ``Light``: its calibration-target fields (``flat_level_dn``,
+            ``flat_gradient``, ``flat_gradient_angle_rad``), ``gain`` and ``noise``.
+        sensor: the ``Sensor`` (default ``TARGET_SENSOR``).
 
     Returns:
-        (H, W) uint8 image, ``round(clip(dark + albedo L (+ blur) + noise, 0, 255))``, with
-        shot noise ``N(0, signal / e_per_dn)`` and read noise ``N(0, read_noise_dn^2)`` (DN).
+        (H, W) uint8 image ``sensor_image(level (1 + g r) albedo)`` in DN, ``level =
+        flat_level_dn * gain``: ``round(clip(dark + blur(...) + noise, 0, 255))`` with shot
+        noise ``N(0, signal / e_per_dn)`` and read noise ``N(0, read_noise_dn^2)`` (DN).
     """
     H, W = albedo.shape
     y, x = jnp.meshgrid(jnp.arange(H), jnp.arange(W), indexing="ij")
-    c, s = math.cos(light.gradient_angle_rad), math.sin(light.gradient_angle_rad)
+    c, s = math.cos(light.flat_gradient_angle_rad), math.sin(light.flat_gradient_angle_rad)
     r = ((x - (W - 1) / 2) * c + (y - (H - 1) / 2) * s) / (W / 2)
-    img = light.level_dn * (1 + light.gradient * r) * albedo
+    # r is weakly typed: the light is computed in albedo's dtype (float32), then the gain
+    img = light.flat_level_dn * (1 + light.flat_gradient * r) * albedo * light.gain
     img = img.astype(jnp.float32)
-    if light.blur_sigma_px > 0:
-        img = _gauss_blur(img, light.blur_sigma_px)
-    img = img + light.dark_dn
-    if light.noise:
-        k1, k2 = jax.random.split(key)
-        shot = jnp.sqrt(jnp.maximum(img, 0) / light.e_per_dn)
-        img = img + shot * jax.random.normal(k1, img.shape, jnp.float32)
-        img = img + light.read_noise_dn * jax.random.normal(k2, img.shape, jnp.float32)
-    return jnp.clip(jnp.round(img), 0, 255).astype(jnp.uint8)
+    return sensor_image(key, img, sensor, noise=light.noise, full_scale=255.0)
 
 
 def render_target_view(
@@ -323,15 +267,18 @@ def render_target_view(
     rays: Float[Array, "H W S 3"],
     T_cam_target: Float[Array, "4 4"],
     *,
-    light: Light = Light(),
+    light: Light = DEFAULT_LIGHT,
+    sensor: Sensor = TARGET_SENSOR,
 ) -> UInt8[Array, "H W"]:
-    """One 8-bit image of the target: ``shade(key, render_albedo(surface, rays, T), light)``.
+    """One 8-bit image of the target: ``shade(key, render_albedo(surface, rays, T), ...)``.
 
     Args:
         key: PRNG key of the sensor noise; surface: ``target_surface``; rays:
-            ``camera_rays(camera)`` (H, W, S, 3); T_cam_target: (4, 4) (m); light: ``Light``.
+            ``pixel_rays(camera)`` (H, W, S, 3); T_cam_target: (4, 4) (m); light: ``Light``;
+            sensor: ``Sensor``.
 
     Returns:
         (H, W) uint8 image (pixel-centre convention).
     """
-    return shade(key, render_albedo(surface, rays, T_cam_target), light=light)
+    albedo = render_albedo(surface, rays, T_cam_target)
+    return shade(key, albedo, light=light, sensor=sensor)

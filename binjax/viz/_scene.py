@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera import camera_rays
+
 
 @contextlib.contextmanager
 def recording(path, *, application_id: str = "binjax"):
@@ -97,8 +99,6 @@ def log_frame(rec, scene, frame, rig, *, root: str = "world", time=None, picks=N
     """
     import rerun as rr
 
-    from ..synth._render import camera_rays
-
     if time is not None:
         rec.set_time("frame", sequence=int(time))
     log_scene(rec, scene, root=root)
@@ -121,7 +121,7 @@ def log_frame(rec, scene, frame, rig, *, root: str = "world", time=None, picks=N
         rec.log(f"{path}/image", rr.Image(np.asarray(frame.images[c])))
     if frame.depth is not None:
         z = np.asarray(frame.depth[0])[::depth_stride, ::depth_stride]
-        v = camera_rays(rig.cameras[0], dtype=np.float64)[::depth_stride, ::depth_stride]
+        v = np.asarray(camera_rays(rig.cameras[0]))[::depth_stride, ::depth_stride]
         ok = np.isfinite(z)
         p_cam = v[ok] * (z[ok] / v[ok][:, 2])[:, None]
         T = np.asarray(frame.T_base_cam[0])
