@@ -425,6 +425,9 @@ def test_cli_bin_same_seed_same_bytes(tmp_path):
     cam = read_cameramodel(a / "camera-1.cameramodel")
     np.testing.assert_allclose(cam.intrinsics, rig("stereo70").cameras[1].intrinsics)
     assert isinstance(rig("stereo70"), Rig)
+    # the rig's transform under its real name (stereo70 rides on the flange)
+    assert truth["robot"]["mount"] == "flange" and set(truth["robot"]) == {"mount", "T_flange_cam0"}
+    np.testing.assert_allclose(truth["robot"]["T_flange_cam0"], rig("stereo70").T_mount_cam0)
 
 
 @pytest.mark.slow

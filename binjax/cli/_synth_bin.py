@@ -123,6 +123,27 @@ def _write_rrd(path: str, log) -> None:
             os.remove(tmp)
 
 
+def _outputs(render, args, rig, what: str):
+    """The frame renderer wrapped for progress, and the camera + frame files it feeds."""
+    frames = _Frames(render, args.n, what)
+    files: dict = {}
+    _camera_files(files, rig)
+    _frame_files(files, frames, args.n, args.depth)
+    return files, frames
+
+
+def _truth_head(kind: str, args, rig, light) -> dict:
+    """truth.json's common keys; the rig's transform under its real name (T_flange_cam0 or
+    T_base_cam0, docs/conventions.md)."""
+    return {
+        "kind": kind,
+        "seed": args.seed,
+        "rig": rig.name,
+        "robot": {"mount": rig.mount, f"T_{rig.mount}_cam0": _T(rig.T_mount_cam0)},
+        "light": _light_json(light),
+    }
+
+
 def _synth_bin(args) -> int:
     import jax
 
@@ -158,17 +179,10 @@ def _synth_bin(args) -> int:
         return render_stereo(kn, scene, rig, T_base_mount=T, light=args.light,
                              noise=not args.no_noise, blur_px=args.blur)  # fmt: skip
 
-    frames = _Frames(render, args.n, "binjax synth bin")
-    files: dict = {}
-    _camera_files(files, rig)
-    _frame_files(files, frames, args.n, args.depth)
+    files, frames = _outputs(render, args, rig, "binjax synth bin")
     b = bin_000()
     truth = {
-        "kind": "bin",
-        "seed": args.seed,
-        "rig": rig.name,
-        "robot": {"mount": rig.mount, f"T_{rig.mount}_cam0": _T(rig.T_mount_cam0)},
-        "light": _light_json(args.light),
+        **_truth_head("bin", args, rig, args.light),
         "bin": {
             "T_base_bin": _T(b.T),
             "inner_m": list(b.inner_m),
@@ -233,17 +247,10 @@ def _synth_conveyor(args) -> int:
         return render_stereo(jax.random.fold_in(k_noise, i), frame_scene(run, i), rig,
                              light=light, noise=not args.no_noise, blur_px=args.blur)  # fmt: skip
 
-    frames = _Frames(render, args.n, "binjax synth conveyor")
-    files: dict = {}
-    _camera_files(files, rig)
-    _frame_files(files, frames, args.n, args.depth)
+    files, frames = _outputs(render, args, rig, "binjax synth conveyor")
     b = belt_003()
     truth = {
-        "kind": "conveyor",
-        "seed": args.seed,
-        "rig": rig.name,
-        "robot": {"mount": rig.mount, f"T_{rig.mount}_cam0": _T(rig.T_mount_cam0)},
-        "light": _light_json(light),
+        **_truth_head("conveyor", args, rig, light),
         "belt": {"T_base_belt": _T(b.T), "size_m": list(b.inner_m[:2]), "direction": "+x"},
         "ids": "mask value k + 1 = sheet slot k; 0 = belt",
         "frames": [],
