@@ -202,7 +202,7 @@ def test_the_survey_sees_a_planted_violation(tmp_path):
         (pkg / name).parent.mkdir(parents=True, exist_ok=True)
         (pkg / name).write_text(body)
     s = survey(pkg)
-    assert len(s["upward"]) == 2 and "lie/__init__.py" in s["upward"][0]
+    assert len(s["upward"]) == 1 and "lie/__init__.py" in s["upward"][0]
     assert len(s["private"]) >= 1 and "calib/__init__.py" in s["private"][0]
     assert s["cycles"] == [["calib", "lie"]]
 

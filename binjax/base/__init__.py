@@ -4,7 +4,7 @@
 - the Hema pipeline's JSON config schema, defaults, presets and weight checks;
 - rigid transforms, Rodrigues and quaternions on numpy arrays (``binjax.lie`` has the JAX
   twins);
-- the pick success rule (``judge_pick``).
+- the pick success rules (``judge_pick``; ``judge_suction`` for tilted faces).
 
 Importing it never loads JAX, OpenCV or the robot link (``tests/test_architecture.py``).
 """
@@ -32,10 +32,12 @@ from ._rigid import rotvec_from_R as rotvec_from_R
 from ._rigid import rt_from_T as rt_from_T
 from ._rigid import tool_pose as tool_pose
 from ._rigid import transform_points as transform_points
+from ._success import CUP_MAX_TILT_RAD as CUP_MAX_TILT_RAD
 from ._success import CUP_RADIUS_M as CUP_RADIUS_M
 from ._success import Z_TOL_M as Z_TOL_M
 from ._success import check_pick as check_pick
 from ._success import judge_pick as judge_pick
+from ._success import judge_suction as judge_suction
 
 __all__ = [
     "DEFAULT_CONFIG",
@@ -61,8 +63,10 @@ __all__ = [
     "rt_from_T",
     "tool_pose",
     "transform_points",
+    "CUP_MAX_TILT_RAD",
     "CUP_RADIUS_M",
     "Z_TOL_M",
     "check_pick",
     "judge_pick",
+    "judge_suction",
 ]

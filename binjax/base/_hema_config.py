@@ -71,7 +71,7 @@ def _fail(key, value, what):
     raise InputError(f"config[{key!r}] = {value!r}: expected {what}")
 
 
-def normalize_config(config: dict | str | None = None) -> dict:
+def normalize_config(config: dict | str | None) -> dict:
     """Fill defaults into a pipeline config and validate it (the JSON keys of this module).
 
     Args:

@@ -7,24 +7,62 @@
   ``binjax.base.tool_pose`` is its numpy twin for the runtime.
 - ``judge_pick`` / ``check_pick``: the pick success rule (18 mm cup on one top face, height
   within 2 mm), defined once in ``binjax.base`` and used by the experiments, the export
-  self-test and the robot simulator.
+  self-test and the robot simulator; ``judge_suction`` generalises it to tilted faces and
+  approaches (30 deg tilt allowance).
+- Paper 002's pick selection: ``find_candidates`` (thresholds, morphology, contours, size
+  and rectangularity filters, ``cv2.minAreaRect`` corners; numpy + OpenCV, host side),
+  ``face_from_corners`` (corner rays meet the fitted plane: pick point, face axes, sides;
+  JAX), ``cost_terms`` / ``pick_costs`` / ``select_pick`` (eq. 2-3) and
+  ``fit_cost_weights`` / ``pick_success_fn`` (the weights from simulated picks).
 """
 
 from .. import _jax  # noqa: F401
+from ..base import CUP_MAX_TILT_RAD as CUP_MAX_TILT_RAD
 from ..base import CUP_RADIUS_M as CUP_RADIUS_M
 from ..base import Z_TOL_M as Z_TOL_M
 from ..base import check_pick as check_pick
 from ..base import judge_pick as judge_pick
+from ..base import judge_suction as judge_suction
+from ._candidates import Candidate as Candidate
+from ._candidates import CandidateOptions as CandidateOptions
+from ._candidates import find_candidates as find_candidates
+from ._candidates import order_corners as order_corners
+from ._cost import COST_TERMS as COST_TERMS
+from ._cost import PickChoice as PickChoice
+from ._cost import WeightFit as WeightFit
+from ._cost import cost_terms as cost_terms
+from ._cost import fit_cost_weights as fit_cost_weights
+from ._cost import pick_costs as pick_costs
+from ._cost import pick_success_fn as pick_success_fn
+from ._cost import select_pick as select_pick
+from ._face import Face as Face
+from ._face import face_from_corners as face_from_corners
 from ._point import pick_pose as pick_pose
 from ._point import point_from_pixel_depth as point_from_pixel_depth
 from ._point import point_from_pixel_plane as point_from_pixel_plane
 
 __all__ = [
+    "CUP_MAX_TILT_RAD",
     "CUP_RADIUS_M",
     "Z_TOL_M",
     "check_pick",
     "judge_pick",
+    "judge_suction",
     "pick_pose",
     "point_from_pixel_depth",
     "point_from_pixel_plane",
+    "Candidate",
+    "CandidateOptions",
+    "find_candidates",
+    "order_corners",
+    "Face",
+    "face_from_corners",
+    "COST_TERMS",
+    "PickChoice",
+    "WeightFit",
+    "cost_terms",
+    "pick_costs",
+    "select_pick",
+    "fit_cost_weights",
+    "pick_success_fn",
 ]
