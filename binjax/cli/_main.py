@@ -43,4 +43,3 @@ def main(argv: list[str] | None = None) -> int:
     except BinjaxError as e:
         print(f"binjax: error: {e}", file=sys.stderr)
         return 2
-

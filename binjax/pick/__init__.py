@@ -14,6 +14,9 @@
   ``face_from_corners`` (corner rays meet the fitted plane: pick point, face axes, sides;
   JAX), ``cost_terms`` / ``pick_costs`` / ``select_pick`` (eq. 2-3) and
   ``fit_cost_weights`` / ``pick_success_fn`` (the weights from simulated picks).
+- ``locate_top_face``: the stereo top-face locator that joins them: candidates, masked SIFT
+  (or dense SGBM) matches in the rectified pair, Eq. 1 points, a robust plane per face, the
+  corner rays, eq. 2-3's choice: one pick pose per pair, or a reason.
 """
 
 from .. import _jax  # noqa: F401
@@ -37,11 +40,19 @@ from ._cost import pick_success_fn as pick_success_fn
 from ._cost import select_pick as select_pick
 from ._face import Face as Face
 from ._face import face_from_corners as face_from_corners
+from ._locate import LocateOptions as LocateOptions
+from ._locate import TopFace as TopFace
+from ._locate import locate_top_face as locate_top_face
+from ._locate import rect0_to_base as rect0_to_base
 from ._point import pick_pose as pick_pose
 from ._point import point_from_pixel_depth as point_from_pixel_depth
 from ._point import point_from_pixel_plane as point_from_pixel_plane
 
 __all__ = [
+    "LocateOptions",
+    "TopFace",
+    "locate_top_face",
+    "rect0_to_base",
     "CUP_MAX_TILT_RAD",
     "CUP_RADIUS_M",
     "Z_TOL_M",

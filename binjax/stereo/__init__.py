@@ -1,6 +1,9 @@
-"""Stereo: two-view triangulation (midpoint, DLT, rectified f b / d) and rectification.
+"""Stereo: triangulation (midpoint, DLT, rectified f b / d), rectification, matching, planes.
 
 One item per call, jit / vmap safe, float64; frames and pixels as ``docs/conventions.md``.
+Paper 002's matching (``_match``: masked SIFT, its matching rules, JAX sub-pixel disparity,
+dense SGBM; OpenCV + numpy in, numpy out) and plane fits (``_plane``: SVD of [x y z 1],
+centred SVD, RANSAC + IRLS; JAX) build on them.
 Degenerate cases (parallel rays, a point behind a camera, non-finite input) come back as
 data: ``status`` bit flags and ``ok``, with finite values, never a silent NaN (the rule is
 in ``binjax.stereo._triangulate``'s docstring; ``binjax.runtime.triangulate_midpoint`` follows
@@ -8,6 +11,29 @@ it too).
 """
 
 from .. import _jax  # noqa: F401
+from ._match import REFINE_EDGE as REFINE_EDGE
+from ._match import REFINE_FLAT as REFINE_FLAT
+from ._match import REFINE_OK as REFINE_OK
+from ._match import REFINE_OUTSIDE as REFINE_OUTSIDE
+from ._match import SCALE_RULES as SCALE_RULES
+from ._match import Keypoints as Keypoints
+from ._match import StereoMatches as StereoMatches
+from ._match import SubpixelDisparity as SubpixelDisparity
+from ._match import match_sgbm as match_sgbm
+from ._match import match_sift as match_sift
+from ._match import refine_disparities as refine_disparities
+from ._match import refine_disparity as refine_disparity
+from ._match import sift_keypoints as sift_keypoints
+from ._match import unpack_octave as unpack_octave
+from ._plane import DEGENERATE_RTOL as DEGENERATE_RTOL
+from ._plane import PLANE_DEGENERATE as PLANE_DEGENERATE
+from ._plane import PLANE_FEW as PLANE_FEW
+from ._plane import PLANE_NONFINITE as PLANE_NONFINITE
+from ._plane import PLANE_OK as PLANE_OK
+from ._plane import PlaneFit as PlaneFit
+from ._plane import fit_plane_homogeneous as fit_plane_homogeneous
+from ._plane import fit_plane_robust as fit_plane_robust
+from ._plane import fit_plane_svd as fit_plane_svd
 from ._rectify import RectifiedPair as RectifiedPair
 from ._rectify import rectification_maps as rectification_maps
 from ._rectify import rectify as rectify
@@ -50,4 +76,27 @@ __all__ = [
     "rectify_points",
     "unrectify_points",
     "rectification_maps",
+    "REFINE_OK",
+    "REFINE_EDGE",
+    "REFINE_OUTSIDE",
+    "REFINE_FLAT",
+    "SCALE_RULES",
+    "Keypoints",
+    "SubpixelDisparity",
+    "StereoMatches",
+    "unpack_octave",
+    "sift_keypoints",
+    "refine_disparity",
+    "refine_disparities",
+    "match_sift",
+    "match_sgbm",
+    "PLANE_OK",
+    "PLANE_FEW",
+    "PLANE_DEGENERATE",
+    "PLANE_NONFINITE",
+    "DEGENERATE_RTOL",
+    "PlaneFit",
+    "fit_plane_homogeneous",
+    "fit_plane_svd",
+    "fit_plane_robust",
 ]
