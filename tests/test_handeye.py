@@ -178,7 +178,7 @@ def test_visp_refinement_beats_the_closed_forms(eih, eih_result):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 5 asks loo_rms_px < the best closed form's in-sample chain RMS; measured"
+    reason="claim: loo_rms_px < the best closed form's in-sample chain RMS; measured"
     " 7.13 px vs 5.79 px: 12 parameters from 8 views whose residuals are per-view offsets"
     " (robot pose error of a few mm), so every held-out view costs ~1.6x its in-sample RMS",
 )

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._outdir import write_outdir
 
 
 def _png(path: Path, img: np.ndarray) -> None:
@@ -132,6 +133,22 @@ def _outputs(render, args, rig, what: str):
     return files, frames
 
 
+def _finish(out, files, truth, frames, args, scene_of, render, rig) -> None:
+    """Write truth.json with the frames (whole, or nothing), then the optional .rrd."""
+    files["truth.json"] = lambda p: p.write_text(json.dumps(truth, indent=1) + "\n")
+    write_outdir(out, files, force=args.force)
+    frames.bar.close()
+    if args.rrd:
+        from ..viz import log_frame, recording
+
+        def log(path):
+            with recording(path) as rec:
+                for i in range(args.n):
+                    log_frame(rec, scene_of(i), render(i), rig, time=i)
+
+        _write_rrd(args.rrd, log)
+
+
 def _truth_head(kind: str, args, rig, light) -> dict:
     """truth.json's common keys; the rig's transform under its real name (T_flange_cam0 or
     T_base_cam0, docs/conventions.md)."""
@@ -149,7 +166,7 @@ def _synth_bin(args) -> int:
 
     from ..synth import bin_000, bin_frames, get_light, render_stereo, topmost
     from ..synth import rig as get_rig
-    from ._outdir import prepare_outdir, write_outdir
+    from ._outdir import prepare_outdir
 
     _check_counts(args)
     if args.rig not in ("stereo70", "fixed800"):
@@ -206,18 +223,7 @@ def _synth_bin(args) -> int:
                 "objects": _scene_objects(scene),
             }
         )
-    files["truth.json"] = lambda p: p.write_text(json.dumps(truth, indent=1) + "\n")
-    write_outdir(out, files, force=args.force)
-    frames.bar.close()
-    if args.rrd:
-        from ..viz import log_frame, recording
-
-        def log(path):
-            with recording(path) as rec:
-                for i in range(args.n):
-                    log_frame(rec, frames_in[i][0], render(i), rig, time=i)
-
-        _write_rrd(args.rrd, log)
+    _finish(out, files, truth, frames, args, lambda i: frames_in[i][0], render, rig)
     print(f"binjax synth bin: {args.n} frames of {args.objects} objects, rig {rig.name}")
     print(f"  wrote {out}/")
     return 0
@@ -228,7 +234,7 @@ def _synth_conveyor(args) -> int:
 
     from ..synth import belt_003, camera_poses, conveyor_run, frame_scene, get_light, render_stereo
     from ..synth import rig as get_rig
-    from ._outdir import prepare_outdir, write_outdir
+    from ._outdir import prepare_outdir
 
     _check_counts(args)
     if not 0 <= args.reference < args.n:
@@ -268,18 +274,7 @@ def _synth_conveyor(args) -> int:
                 "objects": _scene_objects(frame_scene(run, i), run.materials),
             }
         )
-    files["truth.json"] = lambda p: p.write_text(json.dumps(truth, indent=1) + "\n")
-    write_outdir(out, files, force=args.force)
-    frames.bar.close()
-    if args.rrd:
-        from ..viz import log_frame, recording
-
-        def log(path):
-            with recording(path) as rec:
-                for i in range(args.n):
-                    log_frame(rec, frame_scene(run, i), render(i), rig, time=i)
-
-        _write_rrd(args.rrd, log)
+    _finish(out, files, truth, frames, args, lambda i: frame_scene(run, i), render, rig)
     print(f"binjax synth conveyor: {args.n} frames ({args.reference} empty-belt references)")
     print(f"  wrote {out}/")
     return 0
