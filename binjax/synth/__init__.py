@@ -16,9 +16,21 @@ models, with the exact feature pixels as truth.
 Both renderers take the same ``Light`` (or a ``LIGHT_PRESETS`` name) and the same sensor model
 (``Sensor``: shot + read noise, black level, blur, 8-bit rounding); their rays are
 ``binjax.camera.camera_rays``.
+
+Paper 002 (dual-arm bin picking): the fixed rectified pair ``rig("dualarm")`` 861 mm above the
+floor of ``bin_002``; ``dualarm_pile`` of charging cradles (printed tops, texture ``print``)
+and wrapped travel adapters (``film``: a label under a wrinkled, glossy wrap) from
+``DUALARM_OBJECTS``; the ring light with diffuser (``LIGHT_PRESETS["ring"]``,
+``"ring_polarised"``); ``render_supersampled`` (s x s rays per pixel); ``laser_distances``
+(the reference distances, 1 mm laser noise); two ``arm6`` arms (``dual_arms``, ``Arm``) and
+``schedule_picks``.
 """
 
 from .. import _jax  # noqa: F401
+from ._arms import Arm as Arm
+from ._arms import PickSchedule as PickSchedule
+from ._arms import dual_arms as dual_arms
+from ._arms import schedule_picks as schedule_picks
 from ._bin import bin_frames as bin_frames
 from ._capture import CalibCapture as CalibCapture
 from ._capture import capture_files as capture_files
@@ -29,6 +41,10 @@ from ._conveyor import MATERIALS as MATERIALS
 from ._conveyor import ConveyorRun as ConveyorRun
 from ._conveyor import conveyor_run as conveyor_run
 from ._conveyor import frame_scene as frame_scene
+from ._dualarm import DUALARM_OBJECTS as DUALARM_OBJECTS
+from ._dualarm import LaserReading as LaserReading
+from ._dualarm import dualarm_pile as dualarm_pile
+from ._dualarm import laser_distances as laser_distances
 from ._pile import random_pile as random_pile
 from ._render import Frame as Frame
 from ._render import camera_poses as camera_poses
@@ -59,6 +75,7 @@ from ._scene import Light as Light
 from ._scene import Scene as Scene
 from ._scene import belt_003 as belt_003
 from ._scene import bin_000 as bin_000
+from ._scene import bin_002 as bin_002
 from ._scene import box_corners as box_corners
 from ._scene import check_cameras as check_cameras
 from ._scene import get_light as get_light
@@ -72,11 +89,21 @@ from ._scene import top_face as top_face
 from ._scene import topmost as topmost
 from ._shading import TARGET_SENSOR as TARGET_SENSOR
 from ._shading import Sensor as Sensor
+from ._supersample import render_supersampled as render_supersampled
 from ._targets3d import TargetSurface as TargetSurface
 from ._targets3d import target_surface as target_surface
 
 __all__ = [
+    "Arm",
     "BIN_ORIGIN_BASE",
+    "DUALARM_OBJECTS",
+    "LaserReading",
+    "PickSchedule",
+    "dual_arms",
+    "dualarm_pile",
+    "laser_distances",
+    "render_supersampled",
+    "schedule_picks",
     "LIGHT_PRESETS",
     "MATERIALS",
     "RIGS",
@@ -106,6 +133,7 @@ __all__ = [
     "Sensor",
     "belt_003",
     "bin_000",
+    "bin_002",
     "bin_frames",
     "box_corners",
     "camera_poses",

@@ -10,9 +10,12 @@ light are tested against the boxes and, analytically, the bin walls.
 
 Shading (see ``Light``): ``gain * (albedo * texture * (power * max(n.l, 0) / r^2 * lit *
 uneven + ambient) + specular * power / r^2 * max(n.h, 0)^shininess * lit)``, ``r`` the
-distance to the point light (m), ``lit`` 0 in shadow. Then the sensor (``Sensor``,
-``sensor_image``: the one sensor model of ``binjax.synth``): blur, shot and read noise, 8-bit
-rounding.
+distance to the point light (m), ``lit`` 0 in shadow. A ring light (``Light.ring_samples > 0``,
+paper 002) sums that over its sources, each shadowed on its own, with the diffuser-widened
+lobe and the polariser's factor on it (``_lights.ring_shading``); the plastic wrap (texture
+``film``) tilts the normal of the specular term only (``film_normal_offset``). Then the sensor
+(``Sensor``, ``sensor_image``: the one sensor model of ``binjax.synth``): blur, shot and read
+noise, 8-bit rounding.
 """
 
 from typing import NamedTuple
@@ -24,18 +27,21 @@ import numpy as np
 from ..camera import CameraModel
 from ..camera import camera_rays as _camera_rays
 from ..lie import T_from_rt
+from ._lights import footprint, ring_shading
 from ._scene import (
     FACE_FLOOR,
     FACE_NONE,
     FACE_RIM,
     FACE_TABLE,
+    FILM,
     PLAIN,
+    PRINT,
     Light,
     Scene,
     check_cameras,
     get_light,
 )
-from ._shading import Sensor, sensor_image, texture_factor
+from ._shading import Sensor, film_normal_offset, sensor_image, texture_factor
 
 
 class Frame(NamedTuple):
@@ -192,7 +198,8 @@ def render_view(
     Args:
         key: PRNG key of the sensor noise (the image is a deterministic function of it).
         scene: one Scene (base frame, m).
-        light: one Light (its point light, bin frame, m; ``light.noise`` False: no noise).
+        light: one Light (its point light or ring light, bin frame, m; ``light.noise``
+            False: no noise).
         rays_cam: (..., 3) unit rays in the camera frame (``binjax.camera.camera_rays``; any
             batch shape, e.g. (H, W) for an image or (N,) for chosen pixels).
         T_base_cam: (4, 4) float64 camera pose in the base frame (m).
@@ -345,57 +352,76 @@ def render_view(
     code = acc[3].astype(jnp.int32)
     prm = acc[4:8]
     ks_obj, shin = acc[8], acc[9]
+    used = set(scene.textures_used)
+    tex_in, kw = (code, tuple(p_obj), jnp.where(is_obj, face_best, 4), prm, idc), {}
+    if used & {PRINT, FILM}:  # 002's prints: materialised inputs keep their loops small
+        *tex_in, fp = jax.lax.optimization_barrier((*tex_in, footprint(rays, t_hit, nv, d)))
+        kw = {"footprint_m": fp}
     tex = texture_factor(
-        code,
-        tuple(sorted(set(scene.textures_used) | {PLAIN})),
-        tuple(p_obj),
-        jnp.where(is_obj, face_best, 4),
-        prm,
-        idc,
+        tex_in[0], tuple(sorted(used | {PLAIN})), tex_in[1], tex_in[2], tex_in[3], tex_in[4], **kw
     ).astype(dt)
+    ns = nv  # the specular normal: the face's, or the wrap's wrinkled one (FILM)
+    if FILM in used:
+        off = film_normal_offset(*tex_in)
+        ns = list(nv)
+        for k in range(n):
+            sel, Rk = id_best == k, R[k]
+            for i in range(3):
+                o_i = Rk[i, 0] * off[0] + Rk[i, 1] * off[1] + Rk[i, 2] * off[2]
+                ns[i] = jnp.where(sel, ns[i] + o_i.astype(dt), ns[i])
+        inv_n = jax.lax.rsqrt(jnp.maximum(ns[0] ** 2 + ns[1] ** 2 + ns[2] ** 2, 1e-20))
+        ns = [x * inv_n for x in ns]
 
     # --- shadows: the light segment against every box and the bin walls ---
-    Lb = light.p_bin.astype(dt)
-    Lc = Rb @ Lb + tb
-    dL_all = jnp.einsum("nji,nj->ni", R, Lc[None] - t)
-
-    def shadow(lit, xs):
-        Rk, tk, hk, vk, k, dL = xs
-        o_k = _rotT(Rk, tuple(P[i] - tk[i] for i in range(3)))
-        d_k = tuple(dL[i] - o_k[i] for i in range(3))
-        tn, tf, _ = _slab(o_k, d_k, hk)
-        block = (tn <= tf) & (tf > 1e-5) & (tn < 1.0) & vk & (id_best != k)
-        return lit & ~block, None
-
-    lit, _ = jax.lax.scan(
-        shadow, jnp.ones(t_best.shape, bool), (R, t, half, scene.valid, ks_, dL_all)
-    )
     Pb = _rotT(Rb, tuple(P[i] - tb[i] for i in range(3)))
-    s = (H - Pb[2]) * _safe_inv(Lb[2] - Pb[2])
-    cx, cy = Pb[0] + s * (Lb[0] - Pb[0]), Pb[1] + s * (Lb[1] - Pb[1])
-    in_bin = (jnp.abs(Pb[0]) <= Lh + 1e-6) & (jnp.abs(Pb[1]) <= Wh + 1e-6)
-    wall_block = (
-        (H > 0) & in_bin & (Pb[2] < H - 1e-6) & (Lb[2] > H)
-        & ((jnp.abs(cx) > Lh) | (jnp.abs(cy) > Wh))
-    )  # fmt: skip
-    lit = lit & ~wall_block & hit_any
+
+    def lit_from(Lb):
+        """(lit, Lc): which hits see the point source at ``Lb`` (bin frame), its camera-frame
+        position."""
+        Lc = Rb @ Lb + tb
+        dL_all = jnp.einsum("nji,nj->ni", R, Lc[None] - t)
+
+        def shadow(lit, xs):
+            Rk, tk, hk, vk, k, dL = xs
+            o_k = _rotT(Rk, tuple(P[i] - tk[i] for i in range(3)))
+            d_k = tuple(dL[i] - o_k[i] for i in range(3))
+            tn, tf, _ = _slab(o_k, d_k, hk)
+            block = (tn <= tf) & (tf > 1e-5) & (tn < 1.0) & vk & (id_best != k)
+            return lit & ~block, None
+
+        lit, _ = jax.lax.scan(
+            shadow, jnp.ones(t_best.shape, bool), (R, t, half, scene.valid, ks_, dL_all)
+        )
+        s = (H - Pb[2]) * _safe_inv(Lb[2] - Pb[2])
+        cx, cy = Pb[0] + s * (Lb[0] - Pb[0]), Pb[1] + s * (Lb[1] - Pb[1])
+        in_bin = (jnp.abs(Pb[0]) <= Lh + 1e-6) & (jnp.abs(Pb[1]) <= Wh + 1e-6)
+        wall_block = (
+            (H > 0) & in_bin & (Pb[2] < H - 1e-6) & (Lb[2] > H)
+            & ((jnp.abs(cx) > Lh) | (jnp.abs(cy) > Wh))
+        )  # fmt: skip
+        return lit & ~wall_block & hit_any, Lc
 
     # --- shading ---
-    lv = tuple(Lc[i] - P[i] for i in range(3))
-    r2 = lv[0] ** 2 + lv[1] ** 2 + lv[2] ** 2
-    rinv = jax.lax.rsqrt(r2)
-    lu = tuple(x * rinv for x in lv)
-    ndl = jnp.maximum(nv[0] * lu[0] + nv[1] * lu[1] + nv[2] * lu[2], 0.0)
     uneven = jnp.maximum(
         1.0 + (light.gradient[0] * Pb[0] + light.gradient[1] * Pb[1]).astype(dt) / 0.1, 0.0
     )
-    direct = jnp.where(lit, light.power.astype(dt) / r2 * uneven, 0.0)
-    E = direct * ndl + light.ambient.astype(dt)
-    hv = tuple(lu[i] - d[i] for i in range(3))
-    hn = jax.lax.rsqrt(jnp.maximum(hv[0] ** 2 + hv[1] ** 2 + hv[2] ** 2, 1e-20))
-    ndh = jnp.maximum((nv[0] * hv[0] + nv[1] * hv[1] + nv[2] * hv[2]) * hn, 0.0)
     ks = ks_obj + jnp.where(is_obj, light.specular.astype(dt), 0.0)
-    spec = ks * direct * jnp.where(ndl > 0, ndh**shin, 0.0)
+    if light.ring_samples:  # paper 002's ring light with diffuser (and polariser)
+        E, lobe = ring_shading(light, lit_from, P, d, nv, ns, uneven, shin, dt)
+        spec = ks * lobe * light.polariser.astype(dt)
+    else:  # the point light
+        lit, Lc = lit_from(light.p_bin.astype(dt))
+        lv = tuple(Lc[i] - P[i] for i in range(3))
+        r2 = lv[0] ** 2 + lv[1] ** 2 + lv[2] ** 2
+        rinv = jax.lax.rsqrt(r2)
+        lu = tuple(x * rinv for x in lv)
+        ndl = jnp.maximum(nv[0] * lu[0] + nv[1] * lu[1] + nv[2] * lu[2], 0.0)
+        direct = jnp.where(lit, light.power.astype(dt) / r2 * uneven, 0.0)
+        E = direct * ndl + light.ambient.astype(dt)
+        hv = tuple(lu[i] - d[i] for i in range(3))
+        hn = jax.lax.rsqrt(jnp.maximum(hv[0] ** 2 + hv[1] ** 2 + hv[2] ** 2, 1e-20))
+        ndh = jnp.maximum((ns[0] * hv[0] + ns[1] * hv[1] + ns[2] * hv[2]) * hn, 0.0)
+        spec = ks * direct * jnp.where(ndl > 0, ndh**shin, 0.0)
     gain = light.gain.astype(dt)
     if color:
         rad = gain * (alb * (tex * E)[..., None] + spec[..., None])

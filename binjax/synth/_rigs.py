@@ -2,7 +2,8 @@
 
 A rig is a tuple of :class:`~binjax.camera.CameraModel` whose ``rt_cam_ref`` is relative to
 camera 0 (camera 0 holds zeros), plus where it is mounted: on the flange (eye-in-hand, 000 /
-001) or fixed in the robot base frame (eye-to-hand, 002 / 003). ``T_mount_cam0`` is the 4x4
+001) or fixed in the robot base frame (eye-to-hand, 002 / 003; ``dualarm`` is 002's rectified
+pair over the bin that two arms share). ``T_mount_cam0`` is the 4x4
 pose of camera 0 in the mount frame (metres), i.e. ``T_flange_cam0`` or ``T_base_cam0``.
 
 Frames (``docs/conventions.md``): camera z forward, x right, y down. Base frame: z up. The
@@ -97,6 +98,35 @@ def _fixed800() -> Rig:
     return Rig("fixed800", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, 0.06, 0.80]))
 
 
+# 002's pair: camera 0's lens centre above the bin floor (m) and the baseline (m).
+DUALARM_HEIGHT_M = 0.861
+DUALARM_BASELINE_M = 0.120
+
+
+def _dualarm() -> Rig:
+    """002 (dual-arm bin picking): a fixed, rectified pair looking straight down at the bin.
+
+    Optics: ``fixed800``'s camera-0 optics for both cameras, 640 x 480 px, f = 1100 px (an
+    8 mm lens on 7.3 um pixels), principal point (320, 240), as a rectified pair: pinhole (no
+    distortion: the images as rectified), the same intrinsics, camera 1 a pure translation of
+    the 120 mm baseline along camera 0's x (``rt_cam1_cam0 = (0, 0, 0, -0.12, 0, 0)``): a
+    point's two images lie on the same row, disparity ``f b / z`` (161 px at 820 mm).
+
+    Pose: ``T_base_cam0`` (``mount = "base"``): camera 0's centre 861 mm above the bin
+    floor (``DUALARM_HEIGHT_M``), optical axes along base -z, image x along base -y, the
+    pair's midpoint over the bin centre. Objects 25 mm tall lying on the floor have their tops
+    836 mm from camera 0 and on a second layer about 811 mm: the 807-837 mm of the paper.
+    Camera 0 sees 0.50 x 0.38 m of the floor plane; both cameras see the whole floor of
+    ``bin_002`` (340 x 260 mm, 120 mm walls).
+    """
+    cams = tuple(
+        _camera((1100.0, 1100.0), 320.0, 240.0, (), rt=rt, lensmodel="pinhole")
+        for rt in (None, [0.0, 0.0, 0.0, -DUALARM_BASELINE_M, 0.0, 0.0])
+    )
+    p = BIN_ORIGIN_BASE + [0.0, DUALARM_BASELINE_M / 2, DUALARM_HEIGHT_M]
+    return Rig("dualarm", cams, "base", _look_down_T(p))
+
+
 def _conveyor() -> Rig:
     # 003: a fixed colour pair 600 mm above a belt, 100 mm baseline.
     cams = (
@@ -112,11 +142,12 @@ def _conveyor() -> Rig:
     return Rig("conveyor", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, 0.05, 0.60]), True)
 
 
-RIGS = {"stereo70": _stereo70, "fixed800": _fixed800, "conveyor": _conveyor}
+RIGS = {"stereo70": _stereo70, "fixed800": _fixed800, "conveyor": _conveyor, "dualarm": _dualarm}
 
 
 def rig(name: str) -> Rig:
-    """The named rig (``stereo70``, ``fixed800``, ``conveyor``); ValueError names the choices."""
+    """The named rig (``stereo70``, ``fixed800``, ``conveyor``, ``dualarm``); ValueError names
+    the choices."""
     try:
         return RIGS[name]()
     except KeyError:

@@ -16,8 +16,10 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ..errors import InputError
 
-# Texture codes (``Scene.texture``).
-WOOD, PAPER, CARDBOARD, PLASTIC, CLOTH, METAL, RANDOM, PLAIN = range(8)
+# Texture codes (``Scene.texture``). ``print`` and ``film`` are paper 002's objects (the
+# charging cradle's printed top; the travel adapter's label under a wrinkled plastic wrap,
+# whose wrinkles perturb the specular normal): both box-filtered over each pixel's footprint.
+WOOD, PAPER, CARDBOARD, PLASTIC, CLOTH, METAL, RANDOM, PLAIN, PRINT, FILM = range(10)
 TEXTURES = {
     "wood": WOOD,
     "paper": PAPER,
@@ -27,6 +29,8 @@ TEXTURES = {
     "metal": METAL,
     "random": RANDOM,
     "plain": PLAIN,
+    "print": PRINT,
+    "film": FILM,
 }
 
 # Face codes of a hit (``Frame.face``): the box face +x, -x, +y, -y, +z, -z of the object
@@ -75,6 +79,17 @@ def bin_000() -> BinSpec:
     from ._rigs import BIN_ORIGIN_BASE
 
     return BinSpec(T_base_bin=_T_at(BIN_ORIGIN_BASE))
+
+
+def bin_002() -> BinSpec:
+    """The bin of paper 002's dual-arm cell: 340 x 260 x 120 mm (effective 320 x 240 mm), for
+    10 or more charging cradles and travel adapters, its floor centre at ``BIN_ORIGIN_BASE``
+    (under ``rig("dualarm")``, whose two cameras both see its whole floor)."""
+    from ._rigs import BIN_ORIGIN_BASE
+
+    return BinSpec(
+        inner_m=(0.340, 0.260, 0.120), effective_m=(0.320, 0.240), T_base_bin=_T_at(BIN_ORIGIN_BASE)
+    )
 
 
 def belt_003() -> BinSpec:
@@ -355,6 +370,21 @@ class Light(eqx.Module):
         gain: exposure: bins, pixel value = gain * radiance (1.0 = full scale); targets,
             ``level = flat_level_dn * gain``.
         noise: False renders without shot and read noise (still quantised; static).
+    Bin and belt scenes, a ring light with diffuser (paper 002; keywords only; the defaults
+    keep the point light):
+        ring_samples: 0 = the point light at ``p_bin``; n > 0 = a ring light: n point
+            sources evenly on a horizontal circle (bin frame) of ``ring_radius_m`` about
+            ``p_bin``, ``power / n`` each, each with its own shadow rays (soft shadows).
+        ring_radius_m: the ring's radius (m).
+        diffuser_rad: the angular spread (1 sigma, rad) of each source's diffuser patch as
+            seen from the surface: the Blinn-Phong lobe ``(n.h)^s`` becomes ``(s' / s)
+            (n.h)^s'`` with ``1 / s' = 1 / s + diffuser_rad^2 / 4`` (a Gaussian lobe of
+            half-vector variance ``1 / s`` convolved with the source's, energy kept).
+        polariser: () float64, the fraction of the ring light's specular lobe that a
+            polarising filter lets through (1 = no filter; a traced field, so the filtered
+            and unfiltered rings share one compiled render; the point light takes only 1).
+            The exposure is taken as re-set for the filter's loss of diffuse light, so the
+            diffuse term is unchanged.
 
     ``Light(...)`` takes every field as a keyword (plain numbers; the bin fields become
     float64 arrays); the defaults are the ``"default"`` preset and the calibration captures'
@@ -372,10 +402,15 @@ class Light(eqx.Module):
     flat_gradient: float = eqx.field(static=True)
     flat_gradient_angle_rad: float = eqx.field(static=True)
     noise: bool = eqx.field(static=True)
+    polariser: Float[Array, ""]
+    ring_samples: int = eqx.field(static=True)
+    ring_radius_m: float = eqx.field(static=True)
+    diffuser_rad: float = eqx.field(static=True)
 
     def __init__(self, p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06, specular=0.0,
                  gain=1.0, gradient=(0.0, 0.0), *, flat_level_dn=230.0, flat_gradient=0.15,
-                 flat_gradient_angle_rad=0.5, noise=True):  # fmt: skip
+                 flat_gradient_angle_rad=0.5, noise=True, ring_samples=0, ring_radius_m=0.0,
+                 diffuser_rad=0.0, polariser=1.0):  # fmt: skip
         f = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
         self.p_bin, self.power, self.ambient = f(p_bin), f(power), f(ambient)
         self.specular, self.gain, self.gradient = f(specular), f(gain), f(gradient)
@@ -389,6 +424,24 @@ class Light(eqx.Module):
         self.flat_gradient = float(flat_gradient)
         self.flat_gradient_angle_rad = float(flat_gradient_angle_rad)
         self.noise = bool(noise)
+        if int(ring_samples) < 0 or float(ring_radius_m) < 0 or float(diffuser_rad) < 0:
+            raise InputError(
+                f"Light: ring_samples ({ring_samples}), ring_radius_m ({ring_radius_m} m) and"
+                f" diffuser_rad ({diffuser_rad} rad) must be >= 0"
+            )
+        self.polariser = f(polariser)
+        if not isinstance(self.polariser, jax.core.Tracer) and (
+            not 0.0 <= float(self.polariser) <= 1.0
+            or (int(ring_samples) == 0 and float(self.polariser) != 1.0)
+        ):
+            raise InputError(
+                f"Light: polariser ({polariser}) is the fraction of the ring light's specular"
+                " lobe let through, in [0, 1]; it needs ring_samples > 0 (the point light has"
+                " no filter)"
+            )
+        self.ring_samples = int(ring_samples)
+        self.ring_radius_m = float(ring_radius_m)
+        self.diffuser_rad = float(diffuser_rad)
 
 
 def make_light(**fields) -> Light:
@@ -417,11 +470,32 @@ def get_light(light) -> Light:
 # one side plus a brightness gradient. "specular": the default light with a strong specular
 # lobe on every object (the papers' "albedo effect"). "over": a strong distant flood light
 # and a long exposure, so most surfaces saturate (over-illumination). "conveyor": a high,
-# even light over the belt (003's uniform lighting).
+# even light over the belt (003's uniform lighting). "ring": paper 002's ring light with
+# diffuser around the fixed pair (``rig("dualarm")``, lenses 861 mm above the floor): 16
+# sources on a 100 mm radius ring 10 mm below the lenses, each a diffuser patch of 0.06 rad,
+# so nearly coaxial (5-9 degrees off the optical axes over the bin). "ring_polarised": the
+# same with a polarising filter that lets 10 % of the specular lobe through.
 LIGHT_PRESETS = {
     "default": dict(p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06),
     "uneven": dict(p_bin=(0.12, 0.08, 0.30), power=0.04, ambient=0.04, gradient=(0.4, 0.2)),
     "specular": dict(p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06, specular=1.0),
     "over": dict(p_bin=(0.0, 0.0, 3.0), power=6.0, ambient=0.3, gain=2.5),
     "conveyor": dict(p_bin=(0.0, 0.05, 1.2), power=1.2, ambient=0.1),
+    "ring": dict(
+        p_bin=(0.0, 0.0, 0.851),
+        power=0.5,
+        ambient=0.05,
+        ring_samples=16,
+        ring_radius_m=0.10,
+        diffuser_rad=0.06,
+    ),
+    "ring_polarised": dict(
+        p_bin=(0.0, 0.0, 0.851),
+        power=0.5,
+        ambient=0.05,
+        ring_samples=16,
+        ring_radius_m=0.10,
+        diffuser_rad=0.06,
+        polariser=0.1,
+    ),
 }

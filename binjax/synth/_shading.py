@@ -5,6 +5,12 @@ Textures are functions of a hit point's coordinates in its object frame (m), so 
 moves with its box: wood grain (rings about an axis along the box's length), printed text
 (paper), corrugation (cardboard), weave (cloth), brushing (metal), two-scale value noise
 (``random``: blob texture SIFT finds features in) and plain.
+
+Paper 002's objects: ``print`` (a charging cradle's printed top: logo, a
+brand word, text lines, a matrix code) and ``film`` (a travel adapter's printed label under a
+plastic wrap whose wrinkles perturb the specular normal, ``film_normal_offset``). Their print
+is box-filtered over each pixel's footprint on the surface (``footprint_m``), so it does not
+alias and both cameras of a pair see the same print.
 """
 
 import dataclasses
@@ -12,10 +18,11 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..errors import InputError
 from ..segment import gaussian_blur
-from ._scene import CARDBOARD, CLOTH, METAL, PAPER, PLAIN, PLASTIC, RANDOM, WOOD
+from ._scene import CARDBOARD, CLOTH, FILM, METAL, PAPER, PLAIN, PLASTIC, PRINT, RANDOM, WOOD
 
 
 def _hash(ix, iy, seed):
@@ -54,7 +61,180 @@ def _value_noise(u, v, cell, seed):
     return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
 
 
-def texture_factor(code, used, p_obj, face, params, seed):
+# ------------------------------------------------------------------ 002's prints
+# A print is a table of shapes (rounded rectangles: discs, rings, bars, outlines) and a table
+# of ink grids (text in a 3 x 5 cell pixel font, data-matrix codes, bar codes), both
+# box-filtered over the pixel's footprint w (m) in closed form: a straight edge under a box
+# of width w covers clip(0.5 - sdf / w, 0, 1); a grid of cells (w <= cell) covers the
+# overlap-weighted sum of the 2 x 2 cells the box touches, and wider footprints blend towards
+# the grid's mean ink. Each table is a ``lax.scan`` over its rows (one small loop body to
+# compile), the ink the maximum over the rows. Shape rows: cx, cy, half x, half y (m), angle
+# (rad), corner radius, stroke (m; 0 = filled). Grid rows: see CRADLE_GRIDS.
+_BIG = 1 << 20  # a glyph pitch that makes the whole grid one glyph (codes, bar codes)
+
+
+def _shape(cx, cy, hx=0.0, hy=0.0, *, angle=0.0, radius=0.0, stroke=0.0):
+    return (cx, cy, hx, hy, angle, radius, stroke)
+
+
+def _text(seed, x0, y0, cell, cols, rows):
+    """Grid row of ``cols`` x ``rows`` characters, 3 x 5 cells each at a 4 x 7 pitch."""
+    return (seed, x0, y0, cell, 4 * cols - 1, 7 * rows - 2, 4, 7, 3, 5, 0.45, 0.5, 0.0,
+            0.15, 0.0, 0.27)  # fmt: skip
+
+
+def _code(seed, x0, y0, cell, n):
+    """Grid row of an n x n data-matrix code, its left column and bottom row solid."""
+    return (seed, x0, y0, cell, n, n, _BIG, _BIG, n, n, 0.5, 1.0, 1.0, 0.0, 0.0, 0.6)
+
+
+def _bars(seed, x0, y0, cell, n, rows):
+    """Grid row of a bar code: n bars of one cell, ``rows`` cells tall."""
+    return (seed, x0, y0, cell, n, rows, _BIG, _BIG, n, rows, 0.5, 0.0, 0.0, 0.0, 1.0, 0.5)
+
+
+# grid rows: seed, x0, y0, cell (m), cells along x, y, glyph pitch x, y, glyph size x, y
+# (cells), ink density, stem probability (left column), base row (0 / 1), space probability,
+# bars (1: a cell's ink depends on its column only), mean ink
+CRADLE_SHAPES = np.array([
+    _shape(0.0, 0.0, 0.032, 0.022, stroke=0.0007),  # outline
+    _shape(-0.021, -0.004, radius=0.0070, stroke=0.0016),  # logo: ring, bolt, dot
+    _shape(-0.021, -0.004, 0.0006, 0.0045, angle=0.5),
+    _shape(-0.0175, -0.0085, radius=0.0013),
+    _shape(-0.027, 0.015, radius=0.0014),  # icons: disc, ring, diamond
+    _shape(-0.021, 0.015, radius=0.0012, stroke=0.0006),
+    _shape(-0.015, 0.015, 0.0012, 0.0012, angle=0.785),
+])  # fmt: skip
+CRADLE_GRIDS = np.array([
+    _text(1, -0.010, -0.018, 0.0011, 6, 1),  # brand word
+    _text(2, -0.010, -0.009, 0.0006, 11, 3),  # text
+    _text(3, 0.019, -0.006, 0.0006, 5, 3),
+    _text(4, -0.010, 0.0065, 0.0004, 18, 2),  # fine print
+    _code(5, 0.019, -0.018, 0.0009, 8),
+    _bars(6, -0.010, 0.014, 0.0005, 56, 10),
+])  # fmt: skip
+ADAPTER_SHAPES = np.array([
+    _shape(0.0, 0.0, 0.0195, 0.0170, stroke=0.0005),  # outline
+    _shape(0.010, -0.0115, radius=0.0045, stroke=0.0012),  # logo ring and dot
+    _shape(0.010, -0.0115, radius=0.0015),
+    _shape(0.0145, 0.010, 0.0022, 0.0022, stroke=0.0005),  # double-insulation mark
+    _shape(0.0145, 0.010, 0.0011, 0.0011, stroke=0.0005),
+])  # fmt: skip
+ADAPTER_GRIDS = np.array([
+    _text(9, -0.016, -0.015, 0.0009, 4, 1),  # brand word
+    _text(10, -0.016, -0.007, 0.0005, 16, 4),  # ratings
+    _text(11, -0.016, 0.008, 0.00035, 14, 2),  # fine print
+    _code(12, 0.006, 0.0075, 0.0008, 6),
+])  # fmt: skip
+
+
+def _cover(sdf, w):
+    """Ink fraction of a shape with signed distance ``sdf`` (m) under a box of width ``w``."""
+    return jnp.clip(0.5 - sdf / jnp.maximum(w, 1e-7), 0.0, 1.0)
+
+
+def _shapes_ink(x, y, w, table):
+    """(...,) the largest ink of the shapes of ``table`` (S, 7) at (x, y), box-filtered (a
+    ``lax.scan`` over the rows: one small loop body to compile)."""
+
+    def one(ink, row):
+        cx, cy, hx, hy, ang, rad, st = (row[i] for i in range(7))
+        c, s = jnp.cos(ang), jnp.sin(ang)
+        px, py = x - cx, y - cy
+        px, py = c * px + s * py, -s * px + c * py
+        qx, qy = jnp.abs(px) - hx, jnp.abs(py) - hy
+        sdf = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2)
+        sdf = sdf + jnp.minimum(jnp.maximum(qx, qy), 0.0) - rad
+        sdf = jnp.where(st > 0, jnp.abs(sdf) - 0.5 * st, sdf)
+        return jnp.maximum(ink, _cover(sdf, w)), None
+
+    ink, _ = jax.lax.scan(one, jnp.zeros_like(x), jnp.asarray(table, x.dtype))
+    return ink
+
+
+def _grids_ink(x, y, w, design, table):
+    """(...,) the largest ink of the grids of ``table`` (G, 16) at (x, y), box-filtered (a
+    ``lax.scan`` over the rows)."""
+    d16 = design.astype(jnp.int32) * 16
+
+    def one(ink, row):
+        f = [row[i].astype(x.dtype) for i in range(16)]
+        k = [row[i].astype(jnp.int32) for i in range(16)]
+        seed = d16 + k[0]
+        x0, y0, cell = f[1], f[2], f[3]
+        nx, ny, pitch_x, pitch_y, gw, gh = k[4:10]
+        density, stem, base, space, bars, mean = f[10:16]
+        X, Y, W = (x - x0) / cell, (y - y0) / cell, w / cell
+        Wc = jnp.clip(W, 1e-4, 1.0)
+        ax, ay = jnp.floor(X + 0.5 * Wc), jnp.floor(Y + 0.5 * Wc)
+        wx = jnp.clip((X + 0.5 * Wc - ax) / Wc, 0.0, 1.0)
+        wy = jnp.clip((Y + 0.5 * Wc - ay) / Wc, 0.0, 1.0)
+        ix, iy = ax.astype(jnp.int32), ay.astype(jnp.int32)
+
+        def occ(i, j):
+            inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+            i, j = jnp.maximum(i, 0), jnp.maximum(j, 0)  # (no negative division)
+            ci, li, cj, lj = i // pitch_x, i % pitch_x, j // pitch_y, j % pitch_y
+            letter = _hash(ci, cj, seed + 101) >= space
+            bit = _hash(i, jnp.where(bars > 0, 0, j), seed) < density
+            solid = ((li == 0) & (_hash(ci, cj, seed + 7) < stem)) | ((lj == gh - 1) & (base > 0))
+            inside = inside & (li < gw) & (lj < gh)
+            return (inside & letter & (bit | solid)).astype(x.dtype)
+
+        c = (1 - wx) * (1 - wy) * occ(ix - 1, iy - 1) + wx * (1 - wy) * occ(ix, iy - 1)
+        c = c + (1 - wx) * wy * occ(ix - 1, iy) + wx * wy * occ(ix, iy)
+        hx, hy = 0.5 * nx.astype(x.dtype) * cell, 0.5 * ny.astype(x.dtype) * cell
+        qx, qy = jnp.abs(x - x0 - hx) - hx, jnp.abs(y - y0 - hy) - hy
+        region = _cover(jnp.maximum(qx, qy), w)  # the grid's rectangle (its mean ink)
+        c = c + (mean * region - c) * jnp.clip(1.0 - 1.0 / jnp.maximum(W, 1e-4), 0.0, 1.0)
+        return jnp.maximum(ink, c), None
+
+    ink, _ = jax.lax.scan(one, jnp.zeros_like(x), jnp.asarray(table, jnp.float64))
+    return ink
+
+
+def cradle_print(x, y, w, design):
+    """The charging cradle's printed top (70 x 50 mm, the object's +z face): albedo factor.
+
+    An outline, a logo (ring, bolt, dot), a brand word, text lines, fine print, a data-matrix
+    code, a bar code and three icons (``CRADLE_SHAPES``, ``CRADLE_GRIDS``), black ink
+    (factor 0.08) on white (1.0), box-filtered over the footprint. Every cradle of a design
+    (``params[0]``) carries the same print.
+
+    Args:
+        x, y: (...,) hit coordinates on the top face, object frame (m, origin at the centre).
+        w: (...,) footprint width (m; 0 = point samples).
+        design: (...,) float design number (``tex_params[..., 0]``).
+
+    Returns:
+        (...,) albedo factor in [0.08, 1], dtype of ``x``.
+    """
+    ink = jnp.maximum(_shapes_ink(x, y, w, CRADLE_SHAPES),
+                      _grids_ink(x, y, w, design, CRADLE_GRIDS))  # fmt: skip
+    return (1.0 - 0.92 * ink).astype(x.dtype)
+
+
+def adapter_label(x, y, w, design):
+    """The travel adapter's printed label (its 45 x 40 mm +z face) seen through the wrap.
+
+    An outline, a brand word, a logo ring, rating text, fine print, a data-matrix code and a
+    double-insulation mark (``ADAPTER_SHAPES``, ``ADAPTER_GRIDS``), dark ink on a white body,
+    behind a slightly hazy film (factor ``0.03 + 0.95 label``).
+
+    Args:
+        x, y: (...,) hit coordinates on the top face, object frame (m, origin at the centre).
+        w: (...,) footprint width (m; 0 = point samples).
+        design: (...,) float design number (``tex_params[..., 0]``).
+
+    Returns:
+        (...,) albedo factor in [0.1, 0.98], dtype of ``x``.
+    """
+    ink = jnp.maximum(_shapes_ink(x, y, w, ADAPTER_SHAPES),
+                      _grids_ink(x, y, w, design, ADAPTER_GRIDS))  # fmt: skip
+    return (0.03 + 0.95 * (1.0 - 0.92 * ink)).astype(x.dtype)
+
+
+def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
     """Albedo multiplier of each hit from its texture (float32, shape of ``code``).
 
     Args:
@@ -64,6 +244,8 @@ def texture_factor(code, used, p_obj, face, params, seed):
         face: face code per pixel (0..5 = +x, -x, +y, -y, +z, -z).
         params: (4,) tuple of per-pixel texture parameters.
         seed: per-pixel integer seed (the object's slot).
+        footprint_m: per-pixel width (m) of the pixel's footprint on the surface, the box
+            filter of ``print`` and ``film`` (None: point samples); other textures ignore it.
     """
     x, y, z = p_obj
     ax = face // 2
@@ -103,10 +285,71 @@ def texture_factor(code, used, p_obj, face, params, seed):
             f = jnp.clip(0.25 + 1.3 * n, 0.1, 1.4)
         elif c == PLAIN:
             f = jnp.ones_like(x)
+        elif c in (PRINT, FILM):
+            w = jnp.zeros_like(x) if footprint_m is None else footprint_m.astype(x.dtype)
+            top = face == 4  # the print is on the object's +z face
+            fn = cradle_print if c == PRINT else adapter_label
+            f = jnp.where(top, fn(x, y, w, params[0]), 1.0)
         else:
             raise ValueError(f"unknown texture code {c}")
         out = jnp.where(code == c, f.astype(out.dtype), out)
     return out
+
+
+def film_normal_offset(code, p_obj, face, params, seed):
+    """The plastic wrap's wrinkles: an offset to add to each hit's unit face normal, in the
+    object frame (the specular normal is ``normalise(n + offset)``; the diffuse body keeps n).
+
+    The wrap's height above the face is two octaves of value noise stretched 3 : 1 along a
+    per-object direction ``params[3]`` (rad) and shifted by ``params[1:3]`` (m): wrinkles
+    about 9 x 3 mm and 4 x 1.5 mm, slopes of about 0.1 rad rms; the offset is minus the
+    height's gradient along the face's two in-face axes. Zero where ``code != FILM``.
+
+    Args:
+        code: (...,) texture codes; p_obj: (x, y, z) hit in the object frame (m);
+        face: (...,) face codes 0..5; params: (4,) tuple of per-pixel texture parameters;
+        seed: (...,) per-pixel integer seed (the object's slot).
+
+    Returns:
+        (dx, dy, dz) tuple of (...,) offsets (unitless slopes), dtype of ``p_obj``.
+    """
+    x, y, z = p_obj
+    ax = face // 2
+    u = jnp.where(ax == 0, y, x)
+    v = jnp.where(ax == 2, y, z)
+    th = params[3]
+    c, s_ = jnp.cos(th), jnp.sin(th)
+    a0 = c * (u + params[1]) + s_ * (v + params[2])
+    b0 = -s_ * (u + params[1]) + c * (v + params[2])
+    gu, gv = jnp.zeros_like(x), jnp.zeros_like(x)
+    for amp, L1, L2, k in ((2.4e-4, 0.009, 0.003, 11), (0.8e-4, 0.004, 0.0015, 17)):
+        na, nb = _value_noise_grad(a0 / L1, b0 / L2, seed * 8 + k)
+        ga, gb = amp * na / L1, amp * nb / L2  # d height / d(a, b) (m / m)
+        gu = gu + c * ga - s_ * gb
+        gv = gv + s_ * ga + c * gb
+    on = code == FILM
+    gu, gv = jnp.where(on, -gu, 0.0), jnp.where(on, -gv, 0.0)
+    # in-face axes: u is object x (y on the x faces), v is object z (y on the z faces)
+    dx = jnp.where(ax == 0, 0.0, gu)
+    dy = jnp.where(ax == 0, gu, jnp.where(ax == 2, gv, 0.0))
+    dz = jnp.where(ax == 2, 0.0, gv)
+    return dx.astype(x.dtype), dy.astype(x.dtype), dz.astype(x.dtype)
+
+
+def _value_noise_grad(X, Y, seed):
+    """The gradient (d/dX, d/dY) of unit-lattice value noise (smoothstep-interpolated)."""
+    ix, iy = jnp.floor(X), jnp.floor(Y)
+    fx, fy = X - ix, Y - iy
+    sx, sy = fx * fx * (3 - 2 * fx), fy * fy * (3 - 2 * fy)
+    dsx, dsy = 6 * fx * (1 - fx), 6 * fy * (1 - fy)
+    ix, iy = ix.astype(jnp.int32), iy.astype(jnp.int32)
+    a = _hash(ix, iy, seed).astype(X.dtype)
+    b = _hash(ix + 1, iy, seed).astype(X.dtype)
+    c = _hash(ix, iy + 1, seed).astype(X.dtype)
+    d = _hash(ix + 1, iy + 1, seed).astype(X.dtype)
+    gx = ((b - a) * (1 - sy) + (d - c) * sy) * dsx
+    gy = ((c - a) * (1 - sx) + (d - b) * sx) * dsy
+    return gx, gy
 
 
 def _approx_normal(key, shape, dtype):
@@ -214,6 +457,9 @@ def sensor_image(key, signal, sensor: Sensor = Sensor(), *, noise=True, full_sca
 
 __all__ = [
     "texture_factor",
+    "cradle_print",
+    "adapter_label",
+    "film_normal_offset",
     "Sensor",
     "TARGET_SENSOR",
     "sensor_image",
@@ -225,4 +471,6 @@ __all__ = [
     "METAL",
     "RANDOM",
     "PLAIN",
+    "PRINT",
+    "FILM",
 ]
