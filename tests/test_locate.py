@@ -67,3 +67,29 @@ def test_bad_input_gets_a_reason_or_one_error(pair):
         locate_top_face(flat, flat, rect, np.eye(3))
     with pytest.raises(InputError, match="min_points"):
         locate_top_face(flat, flat, rect, np.eye(4), options=LocateOptions(min_points=2))
+
+
+@pytest.mark.slow
+def test_sift_locator_picks_in_the_dual_arm_world():
+    """Paper 002's own method (masked SIFT, robust plane, corner rays, eq. 2-3) on its world
+    (printed cradles and film-wrapped adapters under the polarised ring light): every one of
+    4 bins picked, height error within 0.5 mm (measured: 8 of 8 bins over keys 0-7, |dz|
+    0.03-0.23 mm)."""
+    from binjax.synth import dualarm_pile
+
+    r = rig("dualarm")
+    rect = rectify(*r.cameras)
+    maps = [[np.asarray(a) for a in m] for m in rectification_maps(*r.cameras, rect)]
+    picked = []
+    for seed in range(4):
+        scene = dualarm_pile(jax.random.key(seed), n_objects=12)
+        fr = render_stereo(jax.random.key(100 + seed), scene, r, light="ring_polarised")
+        left, right = (cv2.remap(np.asarray(fr.images[c]), *maps[c], cv2.INTER_LINEAR)
+                       for c in (0, 1))  # fmt: skip
+        top = locate_top_face(left, right, rect, np.asarray(r.T_mount_cam0))
+        assert top.found, top.reason
+        valid = np.flatnonzero(np.asarray(scene.valid))
+        out, _, dz, _ = judge_suction(np.asarray(scene.T_base_obj)[valid],
+                                      np.asarray(scene.size_m)[valid], top.T_base_tool)  # fmt: skip
+        picked.append(out == "picked" and abs(dz) < 5e-4)
+    assert all(picked), picked
