@@ -4,6 +4,13 @@ The geometry helpers are checked against synthetic truth (a known 3-D point thro
 rig; boxes whose top faces are known analytically), the interval helpers against scipy, the
 per-pair analysis against ``binjax.depth.hema_pipeline``; the quick runs assert the claims
 the reports state (the thresholds are the modules' ``CLAIMS``).
+
+Claim (the "binjax" row, binjax's own locator ``binjax.pick.locate_top_face`` on the same
+bins, judged by the same rule): on each QUICK config (key 0) at least 20 % of its pick
+attempts succeed, above the papers' method's rate. Measured: hema-cobra 3 of 9 attempts
+(33 %, 0.50 objects per bin), hema-scara 7 of 13 (54 %, 1.17 per bin); the papers' method
+0 of 6 on both (0 objects per bin). The quick renders are 256 x 192 (upsampled to the
+locator's 640 x 480): most of its failures there are z errors just over the 2 mm stroke.
 """
 
 import dataclasses
@@ -165,6 +172,8 @@ def test_iou_and_object_at():
         ({"pick_z_sources": ("truth",)}, "pick_z_sources"),
         ({"flange_height_m": (0.15, 0.3)}, "above the 200 mm bin"),
         ({"depth_masks": "oracle"}, "depth_masks"),
+        ({"locator_method": "census"}, "locator_method"),
+        ({"locator_size": (640, 400)}, "locator_size"),
     ],
 )
 def test_bad_settings_raise_before_anything_runs(change, match):
@@ -179,6 +188,9 @@ def test_no_object_and_a_diverged_net_are_results_not_crashes():
     frame = world.render(jax.random.key(1), scene, world.mount(0.45))
     dark = frame._replace(images=jnp.zeros_like(frame.images))
     assert hema.locate(world, dark, z_source="truth")["status"] == "no_pick"
+    # binjax's own locator: nothing located is a NO_PICK with the locator's reason
+    loc = hema.locate(world, dark, z_source="binjax")
+    assert (loc["status"], loc["reason"], loc["p_base"]) == ("no_pick", "no_candidate", None)
     # one bright square in both images: found; a net with NaN weights: bad_z, never NaN
     img = np.zeros(frame.images.shape, np.uint8)
     img[0, 30:60, 40:80] = 150
@@ -236,7 +248,30 @@ def _check_quick(mod, tmp_path):
     assert REQUIRED <= set(body["metrics"])
     assert set(body["metrics"]["depth_success_rate"]) == {"value", "paper", "unit"}
     assert (out / "figures" / f"{mod.NAME}-pick_runs.png").stat().st_size > 0
+    _check_binjax_row(mod, res, body)
     return res
+
+
+def _check_binjax_row(mod, res, body):
+    """The "binjax" row (module docstring's claim): its metrics, its attempts, its rate."""
+    for name, unit in (("picked_per_bin_mean_binjax", "objects"),
+                       ("pick_success_rate_binjax", "fraction (of pick attempts)")):  # fmt: skip
+        assert body["metrics"][name]["paper"] is None and body["metrics"][name]["unit"] == unit
+    pk = res.results["picks"]["binjax"]
+    assert len(pk["picked_per_bin"]) == mod.QUICK.n_bins
+    for a in pk["attempts"]:
+        assert a["outcome"] in hema.PICK_OUTCOMES
+        if a["outcome"] == "no_pick":
+            assert a["reason"] in ("no_candidate", "no_texture", "no_plane")
+        else:
+            assert np.all(np.isfinite(a["p_base"])) and 0 <= a["tilt_deg"] < 90
+    rate = res.metrics["pick_success_rate_binjax"]["value"]
+    ok = [a["outcome"] == "picked" for a in pk["attempts"]]
+    assert rate == sum(ok) / len(ok)
+    assert res.metrics["picked_per_bin_mean_binjax"]["value"] == np.mean(pk["picked_per_bin"])
+    net = res.results["picks"]["net"]["attempts"]
+    net_rate = sum(a["outcome"] == "picked" for a in net) / len(net)
+    assert rate >= mod.CLAIMS.pick_binjax_rate_min and rate > net_rate, (rate, net_rate)
 
 
 @pytest.mark.slow

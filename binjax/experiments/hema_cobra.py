@@ -6,8 +6,10 @@ wooden blocks, 43 for training, tested on all 53 (the paper's text); ATOT with
 10-H-1 depth net (Table 1: 18 hidden units, training tolerance 0.0005; the text's reading,
 5 hidden units and 0.01, is trained and reported beside it); triangulated z for comparison;
 and >= 100 random bins of 6 picked until a pick fails (paper: 5 of 6), with z from the
-net, from triangulation, the true depth, and with perfect segmentation (oracles). The
-readings the papers leave open are listed in ``binjax.experiments.hema``'s docstring.
+net, from triangulation, the true depth, and with perfect segmentation (oracles), and the
+same bins picked by binjax's own locator (``binjax.pick.locate_top_face``, the "binjax"
+row: not the papers' method). The readings the papers leave open are listed in
+``binjax.experiments.hema``'s docstring.
 """
 
 import dataclasses
@@ -34,6 +36,7 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
+    pick_binjax_rate_min=0.2,  # QUICK measured 3 of 9 attempts (33 %); the net's 0 of 6
     atot_minus_otsu_min=0.1,
     atot_fails_under=(("uneven", 0.5), ("over", 0.5)),
 )
@@ -74,6 +77,7 @@ def run(cfg: Config, *, key):
     depth net beside the paper's 93.87 % / 14,719 epochs / 30 s, triangulated z, the pick
     runs beside 5 of 6), figures (``bin``, ``atot_vs_otsu``, ``error_vs_epoch``,
     ``z_errors``, ``pick_runs``), ``results`` (config, claims, per-sample numbers) and
-    ``metrics`` (``depth_success_rate``, ``z_error_mm_mean`` ... ``stereo_z_error_mm_mean``).
+    ``metrics`` (``depth_success_rate``, ``z_error_mm_mean`` ... ``stereo_z_error_mm_mean``,
+    ``picked_per_bin_mean_binjax`` / ``pick_success_rate_binjax`` of binjax's own locator).
     """
     return run_hema(cfg, PAPER, CLAIMS, key=key)

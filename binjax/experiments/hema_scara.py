@@ -3,7 +3,9 @@
 Same pipeline as paper 000 (``hema_cobra``) with paper 001's differences: the masked
 Gaussian regional filter, ``T = max(tam, tbn)``, singular values below 1 dropped, the 10-5-1
 net with training tolerance 0.001; 40 training images and 53 (new) test images; bins of 7
-blocks (paper: 6 of 7 picked, 85.7 %). Readings: ``binjax.experiments.hema``'s docstring.
+blocks (paper: 6 of 7 picked, 85.7 %); the pick runs' "binjax" row is binjax's own locator
+(``binjax.pick.locate_top_face``), not the paper's method. Readings:
+``binjax.experiments.hema``'s docstring.
 """
 
 import dataclasses
@@ -30,6 +32,7 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
+    pick_binjax_rate_min=0.2,  # QUICK measured 7 of 13 attempts (54 %); the net's 0 of 6
     atot_minus_otsu_min=0.1,
     atot_fails_under=(("uneven", 0.1), ("over", 0.45)),
 )

@@ -5,7 +5,7 @@ import numpy as np
 
 from ._net import NetResult, tolerance_mm
 from ._picks import mean_ci
-from ._settings import METHODS, HemaSettings
+from ._settings import BINJAX_ROW, METHODS, HemaSettings
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -91,7 +91,8 @@ def z_figure(net: NetResult, z_stereo: np.ndarray, cfg: HemaSettings):
 
 
 def pick_figure(picks: dict, cfg: HemaSettings, *, paper_picked: int):
-    """Objects picked per bin for each z source, with the mean's 95 % interval."""
+    """Objects picked per bin for each row (z source, and binjax's own locator), with the
+    mean's 95 % interval."""
     fig, ax = plt.subplots(figsize=(7, 3.6))
     n = cfg.n_objects
     w = 0.8 / len(picks)
@@ -100,8 +101,9 @@ def pick_figure(picks: dict, cfg: HemaSettings, *, paper_picked: int):
         mean, lo, hi = mean_ci(p)
         lo, hi = max(lo, 0.0), min(hi, float(n))
         frac = np.bincount(p, minlength=n + 1)[: n + 1] / max(len(p), 1)
+        name = "binjax's own locator" if src == BINJAX_ROW else f"z from {src}"
         ax.bar(np.arange(n + 1) + (i - (len(picks) - 1) / 2) * w, frac, w,
-               label=f"z from {src}: mean {mean:.2f} ({lo:.2f}-{hi:.2f})")  # fmt: skip
+               label=f"{name}: mean {mean:.2f} ({lo:.2f}-{hi:.2f})")  # fmt: skip
     ax.axvline(paper_picked, color="r", ls="--", label=f"paper: {paper_picked} of {n}")
     ax.set(xlabel=f"objects picked of {n}", ylabel="fraction of bins",
            title=f"pick runs, {cfg.n_bins} bins")  # fmt: skip

@@ -1,9 +1,11 @@
 """The Hema experiments' markdown section (``binjax reproduce``'s report.md)."""
 
+from collections import Counter
+
 import numpy as np
 
 from .._report import table_md
-from ._settings import METHODS, PICK_OUTCOMES
+from ._settings import BINJAX_ROW, METHODS, PICK_OUTCOMES, locator_depth_range_m
 
 
 def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test, nets, picks,
@@ -103,23 +105,66 @@ def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test,
         f" {1e3 * cfg.z_tolerance_m:g} mm); a failed pick or NO_PICK"
         f" {'ends' if cfg.stop_on_failure else 'does not end'} the bin's run. The same bins"
         " with z from the net (the paper), from triangulation, the true z at the centroid"
-        " (oracle z), and the true top face's centroid and z (perfect segmentation and z)."
-        f" Paper: {paper.picked} of {cfg.n_objects}.\n"
+        " (oracle z), and the true top face's centroid and z (perfect segmentation and z)"
+        + (", and binjax's own locator (the last row, below)" if BINJAX_ROW in picks else "")
+        + f". Paper: {paper.picked} of {cfg.n_objects}.\n"
     )
     prow = []
     for src, pk in picks.items():
         ps = summary.pick_stats[src]
         ends = [a["outcome"] for a in pk["attempts"] if a["outcome"] != "picked"]
-        row = {"z from": src, "mean picked": round(ps["mean"], 2),
+        label = "binjax (own locator)" if src == BINJAX_ROW else src
+        row = {"z from": label, "mean picked": round(ps["mean"], 2),
                "95 % CI": f"{ps['lo']:.2f}-{ps['hi']:.2f}",
                f">= {paper.picked} picked": f"{ps['k_full']}/{ps['n']}"
                f" ({100 * ps['wilson'][0]:.0f}-{100 * ps['wilson'][1]:.0f} %)"}  # fmt: skip
         row |= {o: ends.count(o) for o in PICK_OUTCOMES[1:]}
         row["emptied"] = int(np.sum(pk["picked"] == cfg.n_objects))
+        lo, hi = ps["rate_ci"]
+        row["picks / attempts"] = (f"{ps['n_picked']}/{ps['n_attempts']}"
+                                   f" ({100 * lo:.0f}-{100 * hi:.0f} %)")  # fmt: skip
         prow.append(row)
     md.append(table_md(prow) + "\n")
-    md.append(claim_md("pick_net", "pick_truth", "pick_perfect") + "\n")
+    if BINJAX_ROW in picks:
+        md.append(_binjax_md(cfg, world, picks[BINJAX_ROW]) + "\n")
+    md.append(claim_md("pick_net", "pick_truth", "pick_perfect", "pick_binjax") + "\n")
     return "\n".join(md)
+
+
+def _binjax_md(cfg, world, pk) -> str:
+    """What the pick table's rows are: the papers' method and binjax's own locator."""
+    W, H = world.size
+    Wl, Hl = cfg.locator_size or (W, H)
+    near, far = locator_depth_range_m(cfg)
+    up = (f" (the {W} x {H} renders upsampled to it by the rectification's bilinear remap:"
+          " no new information)" if (Wl, Hl) != (W, H) else "")  # fmt: skip
+    matcher = {"sgbm": "dense SGBM disparities (`cv2.StereoSGBM`; the wooden blocks carry"
+               " little SIFT texture)", "sift": "masked SIFT matches"}  # fmt: skip
+    matcher = matcher[cfg.locator_method]
+    tilt = np.array([a["tilt_deg"] for a in pk["attempts"] if a.get("tilt_deg") is not None])
+    tilt_txt = (f"median {np.median(tilt):.1f} deg, max {tilt.max():.1f} deg" if tilt.size
+                else "none located")  # fmt: skip
+    why = Counter(a["reason"] for a in pk["attempts"] if a.get("reason"))
+    why_txt = ", ".join(f"{k} {v}" for k, v in sorted(why.items())) or "none"
+    return (
+        "Rows: `net` is the papers' method (the ATOT blob's centroid for x, y and the"
+        " unified-stereo-imaging net's z); `stereo`, `truth` and `perfect` keep its centroid"
+        " and change its z, or replace both by oracles. `binjax` is binjax's own locator, not"
+        " the papers': `binjax.pick.locate_top_face` on the same full-size pair that the"
+        f" papers' method resizes to 128 x 96, rectified through the true rig at {Wl} x {Hl}"
+        f"{up}; rectangle candidates (Otsu's and ATOT's levels with offsets"
+        f" {', '.join(f'{o:+g}' for o in cfg.locator_offsets)}), {matcher} over camera-0"
+        f" depths {1e3 * near:.0f}-{1e3 * far:.0f} mm (the bin's rim to its floor), a robust"
+        " plane per face, the corner rays meeting it, eq. 2-3's choice; T_base_cam0 ="
+        " T_base_flange @ T_flange_cam0 of the true rig. They differ because the papers'"
+        " pick point is a threshold blob's centroid (off the top face when the blob takes in"
+        " touching blocks or misses part of the face) at a net's z (which does not"
+        " generalise to new piles), while binjax's is the centre of one located rectangular"
+        " face at the height of that face's own fitted plane. The same bins, the same"
+        " success rule and counting: the located pose may be tilted"
+        f" ({tilt_txt} from vertical); the vertical-drop rule judges its position. A face"
+        f" not located is a NO_PICK (reasons: {why_txt})."
+    )
 
 
 def _seg_rows(seg) -> list[dict]:

@@ -16,6 +16,7 @@ from ._net import tolerance_mm, train_net
 from ._picks import mean_ci, pick_runs, wilson
 from ._report import markdown
 from ._settings import (
+    BINJAX_ROW,
     METHODS,
     Claims,
     HemaSettings,
@@ -51,6 +52,8 @@ def run_hema(cfg: HemaSettings, paper: PaperFigures, claims: Claims, *, key) -> 
     z_st = np.array([triangulate_z(world, s["c_left"], s["c_right"]) if s["found"] else math.nan
                      for s in test])  # fmt: skip
     picks = {src: pick_runs(k_pick, world, z_source=src, net=net) for src in cfg.pick_z_sources}
+    if cfg.binjax_locator:  # binjax's own locator on the same bins (not the papers' method)
+        picks[BINJAX_ROW] = pick_runs(k_pick, world, z_source=BINJAX_ROW)
     wall = time.perf_counter() - t_start
     st = summarise(cfg, paper, seg, train, held, nets, z_st, picks)
     claim_res = check_claims(claims, st.measured)
@@ -75,8 +78,9 @@ def run_hema(cfg: HemaSettings, paper: PaperFigures, claims: Claims, *, key) -> 
 def summarise(cfg, paper, seg, train, held, nets, z_st, picks) -> types.SimpleNamespace:
     """The run's statistics (numpy; errors in mm): segmentation IoUs (``iou_atot`` /
     ``iou_otsu`` over the light presets, ``iou_def_*`` default light), the net's and
-    triangulation's z errors (``e_net``, ``e_st``; ``*_held``: the new images), per-source
-    pick statistics (``pick_stats``) and the claims' inputs (``measured``)."""
+    triangulation's z errors (``e_net``, ``e_st``; ``*_held``: the new images), per-row
+    pick statistics (``pick_stats``: per bin, and ``rate`` the fraction of attempts that
+    succeed) and the claims' inputs (``measured``)."""
     net = nets[0]
     j_atot, j_otsu = paper_method(cfg), METHODS.index("Otsu")
     iou_atot = float(np.mean([seg[li]["iou"][:, j_atot].mean() for li in seg]))
@@ -101,13 +105,19 @@ def summarise(cfg, paper, seg, train, held, nets, z_st, picks) -> types.SimpleNa
         mean, lo, hi = mean_ci(p) if len(p) else (math.nan,) * 3
         lo, hi = max(lo, 0.0), min(hi, float(cfg.n_objects))  # the count's range
         k_full = int(np.sum(p >= paper.picked))
+        n_att = len(pk["attempts"])
+        n_ok = sum(a["outcome"] == "picked" for a in pk["attempts"])
         pick_stats[src] = dict(mean=mean, lo=lo, hi=hi, k_full=k_full, n=len(p),
-                               wilson=wilson(k_full, len(p)))  # fmt: skip
+                               wilson=wilson(k_full, len(p)), n_attempts=n_att, n_picked=n_ok,
+                               rate=n_ok / n_att if n_att else math.nan,
+                               rate_ci=wilson(n_ok, n_att))  # fmt: skip
     measured = dict(
         success=net.success_rate, heldout_mm=float(e_held.mean()) if n_held else math.nan,
         pick_net=pick_stats["net"]["mean"],
         pick_truth=pick_stats.get("truth", {"mean": math.nan})["mean"],
         pick_perfect=pick_stats.get("perfect", {"mean": math.nan})["mean"],
+        pick_net_rate=pick_stats["net"]["rate"],
+        pick_binjax_rate=pick_stats.get(BINJAX_ROW, {"rate": math.nan})["rate"],
         iou_atot=iou_def_atot, iou_otsu=iou_def_otsu, stereo_mm=st_held,
         iou_atot_by_light={li: float(seg[li]["iou"][:, j_atot].mean()) for li in seg},
         net_mm=float(e_held.mean()) if n_held else math.nan,
@@ -144,8 +154,12 @@ def _metrics(paper, st, net, picks) -> dict:
         "testing_tolerance_mm": metric(st.tol_mm, "mm"),
     }
     for src in picks:
-        if src != "net":
+        if src not in ("net", BINJAX_ROW):
             metrics[f"picked_per_bin_mean_{src}_z"] = metric(st.pick_stats[src]["mean"], "objects")
+    if BINJAX_ROW in picks:  # binjax's own locator: not the papers' method, no paper value
+        ps = st.pick_stats[BINJAX_ROW]
+        metrics["picked_per_bin_mean_binjax"] = metric(ps["mean"], "objects")
+        metrics["pick_success_rate_binjax"] = metric(ps["rate"], "fraction (of pick attempts)")
     return metrics
 
 

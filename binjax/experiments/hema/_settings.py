@@ -4,12 +4,15 @@ import dataclasses
 import math
 
 from ...errors import InputError
+from ...synth import bin_000
 
 METHODS = ("ATOT-min", "ATOT-max", "Otsu")
 LIGHTS = ("default", "uneven", "specular", "over")
 TARGET_RANGE = 0.8  # depths are trained as bipolar targets in [-0.8, 0.8]
 PICK_OUTCOMES = ("picked", "no_pick", "off_face", "z_error", "bad_z")
 Z_SOURCES = ("net", "stereo", "truth", "perfect")
+BINJAX_ROW = "binjax"  # the pick runs' row of binjax's own locator (``locate_top_face``)
+LOCATOR_METHODS = ("sgbm", "sift")
 Z95 = 1.959963984540054  # the standard normal 97.5 % quantile
 
 
@@ -47,6 +50,17 @@ class HemaSettings:
         depth_masks: "segmented" (the paper's segmentation, re-taking images whose blob
             is not the topmost object) or "truth" (the true masks).
         max_retake: at most this many times n images are drawn for the depth data.
+        binjax_locator: also run the same bins with binjax's own locator, the "binjax" row
+            (``binjax.pick.locate_top_face`` on the rectified full-size pair: rectangle
+            candidates, stereo matches, robust plane, corner rays, eq. 2-3), not the papers'.
+        locator_method: its matcher, "sgbm" (dense ``cv2.StereoSGBM``; the default: the
+            wooden blocks carry little SIFT texture) or "sift".
+        locator_offsets: gray-level offsets of its rectangle candidates' thresholds (about
+            Otsu's and ATOT's levels): up to +60 so that touching blocks in the dark bin
+            (the topmost the brightest) come apart.
+        locator_size: (W, H) px of the rectified pair it works on (the papers' 640 x 480
+            camera; quick renders are upsampled to it by the rectification's bilinear
+            ``cv2.remap``: no new information) or None for the render size.
     """
 
     paper: str = "000"
@@ -78,6 +92,10 @@ class HemaSettings:
     image_scale: float = 1.0
     depth_masks: str = "segmented"
     max_retake: int = 4
+    binjax_locator: bool = True
+    locator_method: str = "sgbm"
+    locator_offsets: tuple[float, ...] = (-20.0, 0.0, 20.0, 40.0, 60.0)
+    locator_size: tuple[int, int] | None = (640, 480)
 
 
 def check_settings(cfg: HemaSettings) -> None:
@@ -118,6 +136,25 @@ def check_settings(cfg: HemaSettings) -> None:
             f"image_scale {cfg.image_scale} gives {W} x {H} images, not a multiple of the"
             " papers' 128 x 96; use 1.0, 0.8, 0.6, 0.4 or 0.2"
         )
+    if cfg.locator_method not in LOCATOR_METHODS:
+        raise InputError(
+            f"locator_method must be one of {LOCATOR_METHODS}, got {cfg.locator_method!r}"
+        )
+    if cfg.locator_size is not None:
+        Wl, Hl = cfg.locator_size
+        if not (Wl > 0 and Hl > 0 and abs(Wl / W - Hl / H) < 1e-9):
+            raise InputError(
+                f"locator_size {cfg.locator_size} must be a positive (W, H) with the renders'"
+                f" {W} x {H} aspect ratio"
+            )
+
+
+def locator_depth_range_m(cfg: HemaSettings) -> tuple[float, float]:
+    """The binjax locator's searched camera-0 depths (m) in the pick runs: from the bin's rim
+    to its floor as camera 0 sees them at ``pick_height_m`` (looking straight down), 10 mm
+    of margin each side (0.24-0.46 m at 0.45 m; near at least 0.05 m)."""
+    h = float(cfg.pick_height_m)
+    return (max(h - float(bin_000().inner_m[2]) - 0.01, 0.05), h + 0.01)
 
 
 def paper_method(cfg: HemaSettings) -> int:
@@ -158,6 +195,8 @@ class Claims:
         pick_net_mean_max: with the net's z (the paper), mean objects picked per bin <= this.
         pick_perfect_mean_min: with perfect segmentation and z, mean picked per bin >= this
             (the pick loop and the cup model are not what limits the picks).
+        pick_binjax_rate_min: with binjax's own locator (the "binjax" row), the fraction of
+            pick attempts that succeed is >= this.
         atot_minus_otsu_min / atot_minus_otsu_max: the paper's ATOT's mean IoU minus Otsu's,
             default light, is >= min / <= max.
         atot_fails_under: ((light, max IoU), ...): the paper's ATOT's mean IoU under these
@@ -173,6 +212,7 @@ class Claims:
     pick_truth_mean_min: float | None = None
     pick_net_mean_max: float | None = None
     pick_perfect_mean_min: float | None = None
+    pick_binjax_rate_min: float | None = None
     atot_minus_otsu_min: float | None = None
     atot_minus_otsu_max: float | None = None
     atot_fails_under: tuple[tuple[str, float], ...] = ()
@@ -183,7 +223,8 @@ def check_claims(claims: Claims, m: dict) -> dict[str, tuple[bool, str]]:
     """Each claimed statement: (holds, sentence with the measured numbers).
 
     ``m``: measured values ``success``, ``heldout_mm``, ``pick_truth``, ``pick_net``,
-    ``iou_atot``, ``iou_otsu``, ``stereo_mm``, ``net_mm`` (see ``_assemble``).
+    ``pick_perfect``, ``pick_binjax_rate`` / ``pick_net_rate`` (per-attempt success),
+    ``iou_atot``, ``iou_otsu``, ``stereo_mm``, ``net_mm`` (see ``_run.summarise``).
     """
     out = {}
     c = claims
@@ -213,6 +254,13 @@ def check_claims(claims: Claims, m: dict) -> dict[str, tuple[bool, str]]:
         out["pick_perfect"] = (v >= c.pick_perfect_mean_min,
                                "with perfect segmentation and z, mean objects picked per bin"
                                f" {v:.2f} >= {c.pick_perfect_mean_min:g}")  # fmt: skip
+    if c.pick_binjax_rate_min is not None:
+        v = m["pick_binjax_rate"]
+        out["pick_binjax"] = (math.isfinite(v) and v >= c.pick_binjax_rate_min,
+                              "with binjax's own locator (`locate_top_face`), the fraction of"
+                              f" pick attempts that succeed {100 * v:.0f} % >="
+                              f" {100 * c.pick_binjax_rate_min:.0f} % (the papers' method:"
+                              f" {100 * m['pick_net_rate']:.0f} %)")  # fmt: skip
     d = m["iou_atot"] - m["iou_otsu"]
     txt = f"ATOT's mean IoU (default light) {m['iou_atot']:.3f} minus Otsu's {m['iou_otsu']:.3f}"
     if c.atot_minus_otsu_min is not None:

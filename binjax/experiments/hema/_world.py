@@ -3,7 +3,9 @@
 import dataclasses
 import functools
 import math
+from typing import NamedTuple
 
+import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -18,10 +20,17 @@ from ...depth import (
     svd_features,
     unify,
 )
-from ...pick import judge_pick, point_from_pixel_depth
+from ...pick import (
+    CandidateOptions,
+    LocateOptions,
+    TopFace,
+    judge_pick,
+    locate_top_face,
+    point_from_pixel_depth,
+)
 from ...segment import resize_area, to_full_resolution
 from ...synth import render_stereo, rig, scale_rig, top_face, topmost, view_pose
-from ._settings import HemaSettings
+from ._settings import HemaSettings, locator_depth_range_m
 
 # (threshold, combine) of each of METHODS: the library pipeline's config per method
 _METHOD_CONFIG = (("atot", "min"), ("atot", "max"), ("otsu", "min"))
@@ -50,6 +59,51 @@ class World:
         """Segment one frame by every method (numpy results; see ``_analyse``)."""
         out = _analyse(frame.images[0], frame.images[1], self.pcfg)
         return jax.tree.map(np.asarray, out)
+
+    @functools.cached_property
+    def locator(self) -> "Locator":
+        """binjax's own locator on this rig (``Locator``; built on first use)."""
+        return _make_locator(self)
+
+
+class Locator(NamedTuple):
+    """binjax's own locator on the true rig: the rectified pair (``binjax.stereo.rectify``
+    at ``locator_size``), its ``cv2.remap`` maps into the render's pixels and the
+    ``LocateOptions``."""
+
+    rectified: stereo.RectifiedPair
+    maps: tuple
+    options: LocateOptions
+
+
+def _make_locator(world: World) -> Locator:
+    cfg = world.cfg
+    W, H = world.size
+    u = 1.0 if cfg.locator_size is None else cfg.locator_size[0] / W
+    cams = world.rig.cameras if u == 1.0 else scale_rig(world.rig, u).cameras
+    rect = stereo.rectify(*cams)
+    # maps give pixels of the (scaled) cameras; the render's pixel is (q + 0.5) / u - 0.5
+    maps = tuple(tuple(((np.asarray(a, np.float64) + 0.5) / u - 0.5).astype(np.float32)
+                       for a in m) for m in stereo.rectification_maps(*cams, rect))  # fmt: skip
+    opt = LocateOptions(
+        method=cfg.locator_method,
+        depth_range_m=locator_depth_range_m(cfg),
+        candidates=CandidateOptions(offsets=tuple(cfg.locator_offsets)),
+    )
+    return Locator(rect, maps, opt)
+
+
+def locate_binjax(world: World, frame) -> TopFace:
+    """binjax's own locator on one frame: the full-size pair through the true rig's
+    rectification (``cv2.remap``, bilinear) into ``binjax.pick.locate_top_face``, with
+    ``T_base_cam0 = T_base_flange @ T_flange_cam0`` of the true rig at capture."""
+    loc = world.locator
+    left, right = (cv2.remap(np.asarray(frame.images[c]), *loc.maps[c], cv2.INTER_LINEAR)
+                   for c in (0, 1))  # fmt: skip
+    T_base_cam0 = np.asarray(frame.T_base_mount, np.float64) @ np.asarray(
+        world.rig.T_mount_cam0, np.float64
+    )
+    return locate_top_face(left, right, loc.rectified, T_base_cam0, options=loc.options)
 
 
 @functools.partial(jax.jit, static_argnums=2)
