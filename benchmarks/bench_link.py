@@ -127,9 +127,9 @@ def main() -> None:
         if kind == "hema":
             import jax
 
+            from binjax.base import PRESETS
             from binjax.depth import hema_locate, init_mlp, params_to_weights
             from binjax.export import reference_pick
-            from binjax.base import PRESETS
 
             weights = params_to_weights(init_mlp(jax.random.key(0), n_hidden=5))
             weights = {k: np.asarray(v) for k, v in weights.items()}

@@ -28,8 +28,8 @@ from test_segment import drawn_scene  # noqa: E402
 
 from binjax import depth as D  # noqa: E402
 from binjax import segment as S  # noqa: E402
-from binjax.depth._pipeline import _level, preprocess  # noqa: E402
 from binjax.base import normalize_config  # noqa: E402
+from binjax.depth._pipeline import _level, preprocess  # noqa: E402
 from binjax.runtime._hema_np import hema_locate_np  # noqa: E402
 from binjax.segment._threshold import combine_levels  # noqa: E402
 

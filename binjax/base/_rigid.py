@@ -111,7 +111,7 @@ def quat_xyzw_from_R(R) -> np.ndarray:
     return np.roll(quat_wxyz_from_R(R), -1)
 
 
-def tool_pose(p_base, yaw_rad: float, *, normal_base=(0.0, 0.0, 1.0)) -> np.ndarray:
+def tool_pose(p_base, yaw_rad: float | int, *, normal_base=(0.0, 0.0, 1.0)) -> np.ndarray:
     """The pick pose ``T_base_tool`` (4, 4) float64: tool z into the surface, x at ``yaw``.
 
     The tool's z axis is ``-normal`` (it approaches against the outward surface normal,

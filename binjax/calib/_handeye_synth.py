@@ -10,7 +10,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, PRNGKeyArray
+from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
 from ..camera import project
 from ..lie import R_from_r
@@ -90,13 +90,14 @@ def synthetic_handeye(
     mode: str = "eye-in-hand",
     robot: str = "arm",
     n_views: int = 20,
-    noise_px: float = 0.3,
-    pose_noise_deg: float = 0.02,
-    pose_noise_mm: float = 0.2,
-    intrinsics: Float[Array, " n"] | None = None,
+    # traced (not static): scalar Arrays inside jit
+    noise_px: Float[ArrayLike, ""] = 0.3,
+    pose_noise_deg: Float[ArrayLike, ""] = 0.02,
+    pose_noise_mm: Float[ArrayLike, ""] = 0.2,
+    intrinsics: Float[ArrayLike, " n"] | None = None,
     lensmodel: str = "opencv5",
     imagersize: tuple[int, int] = (640, 480),
-    p_target: Float[Array, "points 3"] | None = None,
+    p_target: Float[ArrayLike, "points 3"] | None = None,
 ) -> HandEyeCapture:
     """A hand-eye capture with known truth, for truth-recovery tests.
 

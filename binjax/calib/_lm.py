@@ -39,7 +39,7 @@ def all_free(params: RigParams) -> FreeMask:
     return FreeMask(*(jnp.ones_like(x) for x in jax.tree.leaves(params)))
 
 
-def _split(params: RigParams):
+def _split(params: RigParams | FreeMask):  # also splits the mask alike
     c = jnp.concatenate([params.intrinsics.ravel(), params.rt_cam_cam0.ravel()])
     return c, params.rt_cam0_target
 

@@ -3,7 +3,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ..camera import project
 from ..lie import transform_point_rt
@@ -19,9 +19,10 @@ class RigParams(eqx.Module):
         rt_cam0_target: (n_views, 6) the target's pose in camera 0 for each view (rad, m).
     """
 
-    intrinsics: Float[Array, "cams n"]
-    rt_cam_cam0: Float[Array, "cams_minus_1 6"]
-    rt_cam0_target: Float[Array, "views 6"]
+    # numpy from seed_rig, jax arrays from the solver
+    intrinsics: Float[ArrayLike, "cams n"]
+    rt_cam_cam0: Float[ArrayLike, "cams_minus_1 6"]
+    rt_cam0_target: Float[ArrayLike, "views 6"]
 
 
 class Observations(eqx.Module):
@@ -39,16 +40,16 @@ class Observations(eqx.Module):
     p_target: Float[Array, "points 3"]
 
 
-def rt_cam_cam0_all(rt_cam_cam0: Float[Array, "k 6"]) -> Float[Array, "cams 6"]:
+def rt_cam_cam0_all(rt_cam_cam0: Float[ArrayLike, "k 6"]) -> Float[Array, "cams 6"]:
     """Prepend camera 0's identity pose to ``rt_camk_cam0``."""
     return jnp.concatenate([jnp.zeros((1, 6), rt_cam_cam0.dtype), rt_cam_cam0], axis=0)
 
 
 def predict_view(
-    intrinsics: Float[Array, "cams n"],
-    rt_cam_cam0: Float[Array, "k 6"],
-    rt_cam0_target: Float[Array, " 6"],
-    p_target: Float[Array, "points 3"],
+    intrinsics: Float[ArrayLike, "cams n"],
+    rt_cam_cam0: Float[ArrayLike, "k 6"],
+    rt_cam0_target: Float[ArrayLike, " 6"],
+    p_target: Float[ArrayLike, "points 3"],
     *,
     lensmodel: str,
 ) -> Float[Array, "cams points 2"]:

@@ -2,7 +2,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, PRNGKeyArray
+from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
 from ..lie import rotate_point_r
 from ._problem import RigParams, predict_view
@@ -33,9 +33,9 @@ def synthetic_capture(
     key: PRNGKeyArray,
     *,
     rig: RigParams = DEFAULT_RIG,
-    p_target: Float[Array, "n 3"] | None = None,
+    p_target: Float[ArrayLike, "n 3"] | None = None,
     n_views: int = 20,
-    noise_px: float = 0.3,
+    noise_px: Float[ArrayLike, ""] = 0.3,  # traced: a scalar Array inside jit
     distance_m: tuple[float, float] = (0.45, 0.8),
     tilt_rad: float = 0.5,
     lensmodel: str = "opencv5",

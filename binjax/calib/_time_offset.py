@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InputError
 
@@ -130,7 +131,11 @@ def _check_stream(t, T, what: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def interpolate_poses(
-    t_query: np.ndarray, t: np.ndarray, T: np.ndarray, *, outside: str = "nan"
+    t_query: float | npt.ArrayLike,  # npt.ArrayLike admits no Python float under beartype
+    t: npt.ArrayLike,
+    T: npt.ArrayLike,
+    *,
+    outside: str = "nan",
 ) -> np.ndarray:
     """Poses ``T`` (N, 4, 4) sampled at times ``t`` (N,) s, interpolated at ``t_query`` (M,).
 
@@ -260,15 +265,15 @@ def _golden_min(f, lo, hi, tol):
 
 
 def estimate_time_offset(
-    t_a: np.ndarray,
-    T_a: np.ndarray,
-    t_b: np.ndarray,
-    T_b: np.ndarray,
+    t_a: npt.ArrayLike,
+    T_a: npt.ArrayLike,
+    t_b: npt.ArrayLike,
+    T_b: npt.ArrayLike,
     *,
-    max_offset_s: float = 1.0,
-    window_s: float = 0.5,
-    grid_step_s: float | None = None,
-    tol_s: float = 1e-5,
+    max_offset_s: float | int = 1.0,
+    window_s: float | int = 0.5,
+    grid_step_s: float | int | None = None,
+    tol_s: float | int = 1e-5,
 ) -> tuple[float, TimeOffsetInfo]:
     """Time offset between two pose streams of one rigidly linked pair (hand and eye).
 

@@ -1,16 +1,16 @@
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ..base import NUM_DISTORTION, check_lensmodel
 
 
-def _safe_inv(z: Float[Array, "..."]) -> Float[Array, "..."]:
+def _safe_inv(z: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
     # OpenCV: z == 0 -> 1/z taken as 1
     return 1.0 / jnp.where(z == 0, 1.0, z)
 
 
-def _tilt_matrix(tau_x: Float[Array, ""], tau_y: Float[Array, ""]) -> Float[Array, "3 3"]:
+def _tilt_matrix(tau_x: Float[ArrayLike, ""], tau_y: Float[ArrayLike, ""]) -> Float[Array, "3 3"]:
     """OpenCV's tilted-sensor projection matrix (``computeTiltProjectionMatrix``)."""
     cx, sx, cy, sy = jnp.cos(tau_x), jnp.sin(tau_x), jnp.cos(tau_y), jnp.sin(tau_y)
     one, zero = jnp.ones_like(cx), jnp.zeros_like(cx)
@@ -23,11 +23,13 @@ def _tilt_matrix(tau_x: Float[Array, ""], tau_y: Float[Array, ""]) -> Float[Arra
     return proj_z @ rxy
 
 
-def _pad14(d: Float[Array, " n"]) -> Float[Array, " 14"]:
+def _pad14(d: Float[ArrayLike, " n"]) -> Float[Array, " 14"]:
     return jnp.concatenate([d, jnp.zeros(14 - d.shape[0], dtype=d.dtype)])
 
 
-def _distort_opencv(xy: Float[Array, "... 2"], d: Float[Array, " n"]) -> Float[Array, "... 2"]:
+def _distort_opencv(
+    xy: Float[ArrayLike, "... 2"], d: Float[ArrayLike, " n"]
+) -> Float[Array, "... 2"]:
     """Normalised undistorted (x, y) -> distorted, OpenCV's rational + thin-prism terms.
 
     The tilt (coefficients 13, 14) is not applied here; see ``_apply_tilt``.
@@ -43,7 +45,7 @@ def _distort_opencv(xy: Float[Array, "... 2"], d: Float[Array, " n"]) -> Float[A
     return jnp.stack([xd, yd], axis=-1)
 
 
-def _apply_tilt(xy: Float[Array, "... 2"], d: Float[Array, " 14"], inverse: bool):
+def _apply_tilt(xy: Float[ArrayLike, "... 2"], d: Float[ArrayLike, " 14"], inverse: bool):
     M = _tilt_matrix(d[12], d[13])
     if inverse:
         M = jnp.linalg.inv(M)
@@ -51,13 +53,15 @@ def _apply_tilt(xy: Float[Array, "... 2"], d: Float[Array, " 14"], inverse: bool
     return h[..., :2] * _safe_inv(h[..., 2])[..., None]
 
 
-def _fisheye_theta_d(theta: Float[Array, "..."], k: Float[Array, " 4"]) -> Float[Array, "..."]:
+def _fisheye_theta_d(
+    theta: Float[ArrayLike, "..."], k: Float[ArrayLike, " 4"]
+) -> Float[Array, "..."]:
     t2 = theta * theta
     return theta * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
 
 
 def project(
-    p_cam: Float[Array, "*batch 3"], intrinsics: Float[Array, " n"], *, lensmodel: str
+    p_cam: Float[ArrayLike, "*batch 3"], intrinsics: Float[ArrayLike, " n"], *, lensmodel: str
 ) -> Float[Array, "*batch 2"]:
     """Project camera-frame points to pixels.
 
@@ -93,8 +97,8 @@ def project(
 
 
 def unproject(
-    q: Float[Array, "*batch 2"],
-    intrinsics: Float[Array, " n"],
+    q: Float[ArrayLike, "*batch 2"],
+    intrinsics: Float[ArrayLike, " n"],
     *,
     lensmodel: str,
     iterations: int = 20,

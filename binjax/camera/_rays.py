@@ -12,7 +12,11 @@ from ._project import unproject
 _unproject = jax.jit(unproject, static_argnames=("lensmodel", "iterations"))
 
 
-def camera_rays(camera: CameraModel, *, supersample: int = 1) -> Float[Array, "Hs Ws 3"]:
+def camera_rays(
+    camera: CameraModel,
+    *,
+    supersample: object = 1,  # an int >= 1; anything else raises InputError (checked below)
+) -> Float[Array, "Hs Ws 3"]:
     """Unit observation rays of a camera's pixels (``s x s`` per pixel), in the camera frame.
 
     SYNOPSIS

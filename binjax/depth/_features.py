@@ -4,16 +4,16 @@ import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, UInt8
+from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ..errors import InputError
 
 
 def unify(
-    mask_left: Bool[Array, "H W"],
-    mask_right: Bool[Array, "H W"],
-    gray_left: UInt8[Array, "H W"],
-    gray_right: UInt8[Array, "H W"],
+    mask_left: Bool[ArrayLike, "H W"],
+    mask_right: Bool[ArrayLike, "H W"],
+    gray_left: UInt8[ArrayLike, "H W"],
+    gray_right: UInt8[ArrayLike, "H W"],
     *,
     mode: str = "union",
 ) -> UInt8[Array, "H W"]:
@@ -46,7 +46,9 @@ def _canny_host(img, low, high):
     return out.reshape(img.shape).astype(np.float64)
 
 
-def canny(img: UInt8[Array, "H W"], *, low: float = 100.0, high: float = 200.0) -> Array:
+def canny(
+    img: UInt8[ArrayLike, "H W"], *, low: float | int = 100.0, high: float | int = 200.0
+) -> Array:
     """Paper-path edges: ``cv2.Canny(img, low, high)`` (aperture 3, L1 gradient) as 0 / 1.
 
     Runs OpenCV on the host through ``jax.pure_callback``, so it works under jit and vmap
@@ -70,7 +72,7 @@ def canny(img: UInt8[Array, "H W"], *, low: float = 100.0, high: float = 200.0) 
     )
 
 
-def sobel(img: Float[Array, "H W"]) -> tuple[Float[Array, "H W"], Float[Array, "H W"]]:
+def sobel(img: Float[ArrayLike, "H W"]) -> tuple[Float[Array, "H W"], Float[Array, "H W"]]:
     """3 x 3 Sobel derivatives (d/dx, d/dy) as ``cv2.Sobel(img, CV_64F, 1, 0)`` / ``(0, 1)``
     (border ``BORDER_REFLECT_101``). float64, jit / vmap / grad."""
     x = jnp.pad(jnp.asarray(img, jnp.float64), 1, mode="reflect")
@@ -85,7 +87,7 @@ def sobel(img: Float[Array, "H W"]) -> tuple[Float[Array, "H W"], Float[Array, "
 
 
 def soft_edges(
-    img: Float[Array, "H W"], *, threshold: float = 200.0, temperature: float = 10.0
+    img: Float[ArrayLike, "H W"], *, threshold: float = 200.0, temperature: float = 10.0
 ) -> Float[Array, "H W"]:
     """Differentiable edge surrogate: ``sigmoid((|gx| + |gy| - threshold) / temperature)``.
 
@@ -108,7 +110,7 @@ def soft_edges(
 
 
 def svd_features(
-    edges: Float[Array, "H W"], *, n_features: int = 10, drop_below: float = 1.0
+    edges: Float[ArrayLike, "H W"], *, n_features: int = 10, drop_below: float = 1.0
 ) -> Float[Array, " n"]:
     """The ``n_features`` largest singular values of the edge image (papers: 10), largest
     first; values below ``drop_below`` are set to 0 (001: below 1; 000: those "close to zero"),
@@ -128,7 +130,7 @@ def svd_features(
     return jnp.where(out >= drop_below, out, 0.0)
 
 
-def fit_feature_scale(features: Float[Array, "n_samples n"]) -> np.ndarray:
+def fit_feature_scale(features: Float[ArrayLike, "n_samples n"]) -> np.ndarray:
     """Per-feature [min, max] of a training set, for ``scale_features``.
 
     Args:
@@ -143,7 +145,7 @@ def fit_feature_scale(features: Float[Array, "n_samples n"]) -> np.ndarray:
     return np.stack([x.min(0), x.max(0)])
 
 
-def scale_features(x: Float[Array, "*b n"], feature_scale: Float[Array, "2 n"]) -> Array:
+def scale_features(x: Float[ArrayLike, "*b n"], feature_scale: Float[ArrayLike, "2 n"]) -> Array:
     """Map each feature linearly from ``[min, max]`` onto the bipolar range [-1, 1] (a
     constant feature, max == min, maps to 0).
 

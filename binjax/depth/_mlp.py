@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 from jax import lax
-from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray
+from jaxtyping import Array, ArrayLike, Bool, Float, Int, PRNGKeyArray
 
 from ..errors import InputError
 
@@ -107,7 +107,7 @@ def _forward(params: MLPParams, x):
     return h, y
 
 
-def mlp_forward(params: MLPParams, x: Float[Array, "*b n"]) -> Float[Array, "*b m"]:
+def mlp_forward(params: MLPParams, x: Float[ArrayLike, "*b n"]) -> Float[Array, "*b m"]:
     """Net output ``y = f(W2 [f(W1 [x, 1]), 1])``.
 
     Args:
@@ -120,7 +120,9 @@ def mlp_forward(params: MLPParams, x: Float[Array, "*b n"]) -> Float[Array, "*b 
     return _forward(params, jnp.asarray(x, jnp.float64))[1]
 
 
-def sse(params: MLPParams, x: Float[Array, "N n"], t: Float[Array, "N m"]) -> Float[Array, ""]:
+def sse(
+    params: MLPParams, x: Float[ArrayLike, "N n"], t: Float[ArrayLike, "N m"]
+) -> Float[Array, ""]:
     """Eq. 6: sum over samples and outputs of ``(t - y)^2``.
 
     Args:
@@ -136,11 +138,11 @@ def sse(params: MLPParams, x: Float[Array, "N n"], t: Float[Array, "N m"]) -> Fl
 def backprop_step(
     params: MLPParams,
     velocity: MLPParams,
-    x: Array,
-    t: Array,
+    x: ArrayLike,
+    t: ArrayLike,
     *,
-    learning_rate: float = 0.1,
-    momentum: float = 0.3,
+    learning_rate: Float[ArrayLike, ""] | float = 0.1,
+    momentum: Float[ArrayLike, ""] | float = 0.3,
 ) -> tuple[MLPParams, MLPParams, Array]:
     """One batch back-propagation epoch with momentum.
 
@@ -182,12 +184,12 @@ def _check_data(params: MLPParams, x, t):
 
 def train_backprop(
     params: MLPParams,
-    x: Float[Array, "N n"],
-    t: Float[Array, "N m"],
+    x: Float[ArrayLike, "N n"],
+    t: Float[ArrayLike, "N m"] | Float[ArrayLike, " N"],
     *,
-    learning_rate: float = 0.1,
-    momentum: float = 0.3,
-    tolerance: float = 0.001,
+    learning_rate: Float[ArrayLike, ""] | float = 0.1,
+    momentum: Float[ArrayLike, ""] | float = 0.3,
+    tolerance: Float[ArrayLike, ""] | float = 0.001,
     max_epochs: int = 20000,
 ) -> TrainResult:
     """Batch back-propagation with momentum until SSE <= tolerance or ``max_epochs`` updates.
@@ -233,10 +235,10 @@ def _train_backprop(params, x, t, learning_rate, momentum, tolerance, max_epochs
 
 def train_lm(
     params: MLPParams,
-    x: Float[Array, "N n"],
-    t: Float[Array, "N m"],
+    x: Float[ArrayLike, "N n"],
+    t: Float[ArrayLike, "N m"] | Float[ArrayLike, " N"],
     *,
-    tolerance: float = 0.001,
+    tolerance: Float[ArrayLike, ""] | float = 0.001,
     max_steps: int = 500,
 ) -> TrainResult:
     """The same net trained by optimistix's Levenberg-Marquardt on the residuals ``t - y``.

@@ -12,7 +12,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array
+from jaxtyping import Array, ArrayLike
 
 from ..base import check_weights_np, normalize_config
 from ..errors import InputError
@@ -188,7 +188,9 @@ def _pipeline(left, right, params, cfg):
     )
 
 
-def hema_pipeline(left: Array, right: Array, params: MLPParams, *, cfg: HemaConfig) -> HemaOutput:
+def hema_pipeline(
+    left: ArrayLike, right: ArrayLike, params: MLPParams, *, cfg: HemaConfig
+) -> HemaOutput:
     """Topmost object of a stereo pair: threshold, blob, unified-image features, MLP depth.
 
     Steps (papers 000 / 001): ``preprocess`` both images; ATOT (or Otsu) threshold of the

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InputError
 from ..targets import Target, load_target
@@ -41,8 +42,9 @@ class Detection:
 
     name: str
     imagersize: tuple[int, int]
-    q: np.ndarray
-    ids: np.ndarray
+    # given as any array-like; __post_init__ stores read-only np.ndarray (N, 2) float64 / (N,) int64
+    q: npt.ArrayLike
+    ids: npt.ArrayLike
     reason: str | None = None
 
     def __post_init__(self):

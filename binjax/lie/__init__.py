@@ -11,8 +11,8 @@ rotation.
 from .. import _jax  # noqa: F401
 from ._se3 import T_from_rt as T_from_rt
 from ._se3 import compose_rt as compose_rt
-from ._se3 import invert_T as invert_T
 from ._se3 import invert_rt as invert_rt
+from ._se3 import invert_T as invert_T
 from ._se3 import rt_from_T as rt_from_T
 from ._se3 import transform_point_rt as transform_point_rt
 from ._se3 import transform_points as transform_points

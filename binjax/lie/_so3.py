@@ -1,10 +1,10 @@
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 _SMALL = 1e-4  # below this angle (rad) the Taylor branches are exact to float64
 
 
-def _skew(v: Float[Array, " 3"]) -> Float[Array, "3 3"]:
+def _skew(v: Float[ArrayLike, " 3"]) -> Float[Array, "3 3"]:
     z = jnp.zeros_like(v[0])
     return jnp.stack(
         [
@@ -15,7 +15,7 @@ def _skew(v: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     )
 
 
-def _sinc_terms(theta2: Float[Array, ""]) -> tuple[Float[Array, ""], Float[Array, ""]]:
+def _sinc_terms(theta2: Float[ArrayLike, ""]) -> tuple[Float[Array, ""], Float[Array, ""]]:
     """(sin t / t, (1 - cos t) / t^2) for t^2 = theta2, finite with finite gradients at 0."""
     small = theta2 < _SMALL**2
     safe2 = jnp.where(small, 1.0, theta2)
@@ -25,7 +25,7 @@ def _sinc_terms(theta2: Float[Array, ""]) -> tuple[Float[Array, ""], Float[Array
     return a, b
 
 
-def R_from_r(r: Float[Array, " 3"]) -> Float[Array, "3 3"]:
+def R_from_r(r: Float[ArrayLike, " 3"]) -> Float[Array, "3 3"]:
     """Rotation matrix from a rotation vector (axis * angle, rad); Rodrigues' formula.
 
     Same as ``cv2.Rodrigues(r)[0]`` and ``mrcal.R_from_r``. float64 under binjax.
@@ -35,14 +35,14 @@ def R_from_r(r: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     return jnp.eye(3, dtype=r.dtype) + a * K + b * (K @ K)
 
 
-def rotate_point_r(r: Float[Array, " 3"], p: Float[Array, " 3"]) -> Float[Array, " 3"]:
+def rotate_point_r(r: Float[ArrayLike, " 3"], p: Float[ArrayLike, " 3"]) -> Float[Array, " 3"]:
     """``R_from_r(r) @ p`` without forming the matrix."""
     a, b = _sinc_terms(r @ r)
     rxp = jnp.cross(r, p)
     return p + a * rxp + b * jnp.cross(r, rxp)
 
 
-def r_from_R(R: Float[Array, "3 3"]) -> Float[Array, " 3"]:
+def r_from_R(R: Float[ArrayLike, "3 3"]) -> Float[Array, " 3"]:
     """Rotation vector (rad, angle in [0, pi]) from a rotation matrix; inverse of ``R_from_r``.
 
     Three branches chosen with ``jnp.where``: a Taylor series near zero angle (finite

@@ -3,7 +3,7 @@
 import equinox as eqx
 import jax.numpy as jnp
 from jax import lax
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from ..errors import InputError
 
@@ -42,7 +42,7 @@ def _root_labels(mask):
     return lab, fg & (lab == idx)
 
 
-def connected_components(mask: Bool[Array, "H W"]) -> tuple[Int[Array, "H W"], Int[Array, ""]]:
+def connected_components(mask: Bool[ArrayLike, "H W"]) -> tuple[Int[Array, "H W"], Int[Array, ""]]:
     """8-connected components of a binary mask: the partition of ``cv2.connectedComponents``.
 
     Min-label propagation over the 3 x 3 neighbourhood (8 sweeps, then one pointer jump,
@@ -91,7 +91,7 @@ class Blob(eqx.Module):
     mask: Array
 
 
-def largest_blob(mask: Bool[Array, "H W"]) -> Blob:
+def largest_blob(mask: Bool[ArrayLike, "H W"]) -> Blob:
     """Largest 8-connected component of a mask: area, centroid, major-axis angle.
 
     Ties in area go to the lowest label (first in raster order), as ``np.argmax`` over the
@@ -138,7 +138,7 @@ def largest_blob(mask: Bool[Array, "H W"]) -> Blob:
 
 
 def to_full_resolution(
-    q_small: Float[Array, "*b 2"], *, small_size: tuple[int, int], full_size: tuple[int, int]
+    q_small: Float[ArrayLike, "*b 2"], *, small_size: tuple[int, int], full_size: tuple[int, int]
 ) -> Float[Array, "*b 2"]:
     """Pixel in a resized image to the full image's pixel, pixel-centre convention.
 

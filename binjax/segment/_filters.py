@@ -4,7 +4,7 @@ masked Gaussian."""
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, UInt8
+from jaxtyping import Array, ArrayLike, Bool, Float, Real, UInt8
 
 from ..errors import InputError
 
@@ -20,7 +20,9 @@ def _factors(shape, size) -> tuple[int, int]:
     return h // out_h, w // out_w
 
 
-def resize_area(img: Array, *, size: tuple[int, int] = (128, 96)) -> Array:
+def resize_area(
+    img: ArrayLike, *, size: tuple[int, int] = (128, 96)
+) -> Array | np.ndarray:  # numpy in, numpy out
     """Integer-factor decimation by block means, as ``cv2.resize(img, size, interpolation=
     cv2.INTER_AREA)`` (an exact 5x decimation is a plain 5 x 5 block mean).
 
@@ -74,7 +76,7 @@ _BORDERS = {"reflect101": "reflect", "replicate": "edge"}  # OpenCV's name -> jn
 
 
 def gaussian_blur(
-    img: Array,
+    img: Real[ArrayLike, "H W *C"],
     *,
     ksize: int = 5,
     sigma: float = 1.0,
@@ -123,7 +125,7 @@ def gaussian_blur(
 
 
 def masked_gaussian(
-    img: Array, mask: Bool[Array, "H W"], *, ksize: int = 5, sigma: float = 1.0
+    img: ArrayLike, mask: Bool[ArrayLike, "H W"], *, ksize: int = 5, sigma: float = 1.0
 ) -> Float[Array, "H W"]:
     """Paper 001's masked regional filter: the Gaussian-filtered value where ``mask`` is 1 and
     the original value elsewhere (MATLAB ``roifilt2``; here ``cv2.GaussianBlur`` + ``np.where``).
@@ -144,7 +146,7 @@ def masked_gaussian(
     return jnp.where(mask, gaussian_blur(img, ksize=ksize, sigma=sigma), img.astype(jnp.float64))
 
 
-def above_mean_mask(img: UInt8[Array, "H W"]) -> Bool[Array, "H W"]:
+def above_mean_mask(img: UInt8[ArrayLike, "H W"]) -> Bool[Array, "H W"]:
     """Mask of the pixels brighter than the image mean (the objects against a darker bin).
 
     Compared in integers (``g * H * W > sum``), so it is exact and matches numpy.
@@ -160,7 +162,7 @@ def above_mean_mask(img: UInt8[Array, "H W"]) -> Bool[Array, "H W"]:
     return img.astype(jnp.int64) * n > total
 
 
-def to_gray_levels(img: Float[Array, "H W"]) -> UInt8[Array, "H W"]:
+def to_gray_levels(img: Float[ArrayLike, "H W"]) -> UInt8[Array, "H W"]:
     """Round a float image to uint8 gray levels (half to even, as ``np.rint``), clipped to 0..255.
 
     Returns:

@@ -8,7 +8,7 @@ Float64 throughout.
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float, Real
 
 from ..errors import InputError
 from ._threshold import LEVELS, combine_levels
@@ -19,7 +19,9 @@ def _check_temperature(temperature) -> None:
         raise InputError(f"temperature must be > 0 (gray levels), got {temperature}")
 
 
-def soft_histogram(img: Float[Array, "H W"], *, temperature: float = 0.05) -> Float[Array, " 256"]:
+def soft_histogram(
+    img: Real[ArrayLike, "H W"], *, temperature: float = 0.05
+) -> Float[Array, " 256"]:
     """Soft counts of the 256 gray levels: each pixel x adds
     ``sigmoid((x - g + 1/2) / tau) - sigmoid((x - g - 1/2) / tau)`` to level g.
 
@@ -47,7 +49,7 @@ def _soft_log_count(c, temperature):
     return jnp.log1p(temperature * jax.nn.softplus((c - 1.0) / temperature))
 
 
-def soft_atot_level(img: Float[Array, "H W"], *, temperature: float = 0.05) -> Float[Array, ""]:
+def soft_atot_level(img: Real[ArrayLike, "H W"], *, temperature: float = 0.05) -> Float[Array, ""]:
     """Smooth ATOT level: ``(1/256) sum_g g * log(1 + tau softplus((c_g - 1) / tau))`` with
     soft counts ``c_g`` (``soft_histogram``).
 
@@ -67,8 +69,8 @@ def soft_atot_level(img: Float[Array, "H W"], *, temperature: float = 0.05) -> F
 
 
 def soft_atot_threshold(
-    left: Float[Array, "H W"],
-    right: Float[Array, "H W"],
+    left: Real[ArrayLike, "H W"],
+    right: Real[ArrayLike, "H W"],
     *,
     temperature: float = 0.05,
     combine: str = "min",
@@ -85,7 +87,7 @@ def soft_atot_threshold(
     return combine_levels(a, b, combine=combine)
 
 
-def soft_otsu_level(img: Float[Array, "H W"], *, temperature: float = 1e-3) -> Float[Array, ""]:
+def soft_otsu_level(img: Real[ArrayLike, "H W"], *, temperature: float = 1e-3) -> Float[Array, ""]:
     """Smooth Otsu level: soft-argmax over g of the between-class variance of the soft histogram.
 
     ``sigma_b(g) = (mu_T w(g) - mu(g))^2 / (w(g) (1 - w(g)))`` with ``w(g)`` the soft fraction
@@ -122,7 +124,7 @@ def soft_otsu_level(img: Float[Array, "H W"], *, temperature: float = 1e-3) -> F
 
 
 def soft_binarise(
-    img: Float[Array, "H W"], threshold: Float[Array, ""], *, temperature: float = 0.5
+    img: Real[ArrayLike, "H W"], threshold: Float[ArrayLike, ""], *, temperature: float = 0.5
 ) -> Float[Array, "H W"]:
     """Sigmoid threshold ``sigmoid((img - T) / tau)``: tends to ``img > T`` as tau -> 0
     (0.5 exactly at ``img == T``).

@@ -8,11 +8,10 @@ level 255 is included) and is divided by 256. ``log`` is the natural logarithm (
 ``log``). binjax uses this one reading everywhere (also in ``binjax.runtime._hema_np``).
 """
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jaxtyping import Array, Float, Int, UInt8
+from jaxtyping import Array, ArrayLike, Bool, Float, Int, Real, UInt8
 
 from ..errors import InputError
 
@@ -48,7 +47,7 @@ def check_pair(left, right) -> None:
         )
 
 
-def histogram(img: UInt8[Array, "H W"]) -> Int[Array, " 256"]:
+def histogram(img: UInt8[ArrayLike, "H W"]) -> Int[Array, " 256"]:
     """Counts of the 256 gray levels of one uint8 image.
 
     Args:
@@ -77,7 +76,7 @@ def _sequential_sum(t: Float[Array, " n"]) -> Float[Array, ""]:
     return total
 
 
-def atot_level(img: UInt8[Array, "H W"]) -> Float[Array, ""]:
+def atot_level(img: UInt8[ArrayLike, "H W"]) -> Float[Array, ""]:
     """ATOT's per-image value ``tm = (1/256) sum_g t(g)``, ``t(g) = ln(counts(g)) * g``.
 
     Papers 000 eq. 1-4 and 001 eq. 1-4 (see the module docstring for the reading of
@@ -107,7 +106,10 @@ def combine_levels(a, b, *, combine: str = "min"):
 
 
 def atot_threshold(
-    left: UInt8[Array, "H W"], right: UInt8[Array, "H W"], *, combine: str = "min"
+    left: ArrayLike,  # check_pair: uint8 (H, W), right the same size, else InputError
+    right: ArrayLike,
+    *,
+    combine: str = "min",
 ) -> Float[Array, ""]:
     """ATOT (Acclimatized Top Object Threshold) of a stereo pair: T = min/max(tm_left, tm_right).
 
@@ -126,7 +128,7 @@ def atot_threshold(
     return combine_levels(atot_level(left), atot_level(right), combine=combine)
 
 
-def otsu_from_counts(counts: Int[Array, " 256"]) -> Float[Array, ""]:
+def otsu_from_counts(counts: Int[ArrayLike, " 256"]) -> Float[Array, ""]:
     """Otsu's threshold from a 256-bin histogram, step for step as OpenCV's ``THRESH_OTSU``.
 
     Between-class variance ``q1 q2 (mu1 - mu2)^2`` swept over g = 0..255 in float64 (the
@@ -166,7 +168,7 @@ def otsu_from_counts(counts: Int[Array, " 256"]) -> Float[Array, ""]:
     return level
 
 
-def otsu_level(img: UInt8[Array, "H W"]) -> Float[Array, ""]:
+def otsu_level(img: UInt8[ArrayLike, "H W"]) -> Float[Array, ""]:
     """Otsu's threshold of one uint8 image, equal to ``cv2.threshold(img, 0, 255,
     cv2.THRESH_BINARY + cv2.THRESH_OTSU)[0]``.
 
@@ -181,7 +183,7 @@ def otsu_level(img: UInt8[Array, "H W"]) -> Float[Array, ""]:
 
 
 def otsu_threshold(
-    left: UInt8[Array, "H W"], right: UInt8[Array, "H W"], *, combine: str = "min"
+    left: UInt8[ArrayLike, "H W"], right: UInt8[ArrayLike, "H W"], *, combine: str = "min"
 ) -> Float[Array, ""]:
     """Otsu's level of each image combined as ATOT's (min or max), for the papers' comparison.
 
@@ -196,7 +198,9 @@ def otsu_threshold(
     return combine_levels(otsu_level(left), otsu_level(right), combine=combine)
 
 
-def binarise(img: Float[Array, "H W"], threshold: Float[Array, ""]) -> jax.Array:
+def binarise(
+    img: Real[ArrayLike, "H W"], threshold: Real[ArrayLike, ""]
+) -> Bool[Array | np.ndarray, "H W"]:  # numpy image and Python / numpy threshold: numpy
     """Object mask ``img > threshold`` (the papers' and OpenCV's THRESH_BINARY convention).
 
     Args:

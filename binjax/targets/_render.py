@@ -197,7 +197,7 @@ def _rasterize(width_m, height_m, shapes, ppm, band_rows: int = 512) -> np.ndarr
 
 
 def render_image(
-    target: Target | str | Path, *, dpi: float = 300, margin_m: float = 0.01
+    target: Target | str | Path, *, dpi: float | int = 300, margin_m: float | int = 0.01
 ) -> tuple[np.ndarray, np.ndarray]:
     """Raster a target as ``render_target`` prints it.
 
@@ -213,7 +213,7 @@ def render_image(
     return _rasterize(width_m, height_m, shapes, ppm), page_xy * ppm - 0.5
 
 
-def _png_bytes(img: np.ndarray, dpi: float) -> bytes:
+def _png_bytes(img: np.ndarray, dpi: float | int) -> bytes:
     import cv2
 
     ok, buf = cv2.imencode(".png", img)
@@ -315,7 +315,11 @@ def _pdf_bytes(t: Target, width_m, height_m, shapes) -> bytes:
 
 
 def render_target(
-    target: Target | str | Path, path: str | Path, *, dpi: float = 300, margin_m: float = 0.01
+    target: Target | str | Path,
+    path: str | Path,
+    *,
+    dpi: float | int = 300,
+    margin_m: float | int = 0.01,
 ) -> Path:
     """Write a printable file of ``target`` at exact physical scale; return its path.
 
