@@ -29,3 +29,15 @@ def strict_dtype_promotion():
     ``pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")``."""
     with jax.numpy_dtype_promotion("strict"):
         yield
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_memory_after_each_module():
+    """One process runs the whole suite: after each test module, close its figures and drop
+    JAX's in-memory compiled programs (the persistent cache above serves them again), so the
+    process does not grow with every module."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    jax.clear_caches()
