@@ -12,8 +12,12 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path:
     """Keep compiled XLA programs on disk so a second run skips compilation.
 
     Default location ``$XDG_CACHE_HOME/binjax/jax`` (``~/.cache/binjax/jax``). The CLI and
-    the test suite turn it on; library users may call it once at start-up.
+    the test suite turn it on; library users may call it once at start-up. JAX opens its
+    persistent cache once per process, so without ``path`` a folder that is already
+    configured (by the caller, or a test session) is kept and returned, not switched.
     """
+    if path is None and jax.config.jax_compilation_cache_dir:
+        return Path(jax.config.jax_compilation_cache_dir)
     if path is None:
         base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
         path = Path(base) / "binjax" / "jax"
