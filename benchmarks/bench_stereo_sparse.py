@@ -15,26 +15,17 @@ and ``jit(vmap(fit_plane_robust))`` (RANSAC 256 hypotheses + 10 IRLS steps) alon
 
 import argparse
 import sys
-from pathlib import Path
 
 import cv2
 import jax
 import numpy as np
 from _common import REPO, interleaved, ms, stats, table
 
+from binjax.io import read_pfm
 from binjax.stereo import fit_plane_homogeneous, fit_plane_robust, fit_plane_svd, match_sift
 
 MIDDLEBURY = REPO.parent / "shared" / "realdata" / "middlebury2014_quarter"
 SCENES = ("Adirondack", "Motorcycle", "Teddy")
-
-
-def read_pfm(path: Path) -> np.ndarray:
-    with open(path, "rb") as f:
-        f.readline()
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        a = np.fromfile(f, dtype="<f4" if scale < 0 else ">f4").reshape(h, w)
-    return np.flipud(a)
 
 
 def plain_opencv(left, right):

@@ -32,6 +32,12 @@ def _points(n=6, seed=8):
     return np.c_[rng.uniform(-0.1, 0.1, (n, 2)), rng.uniform(0.3, 0.6, n)]
 
 
+def _opencv_ray(q):
+    x = cv2.undistortPoints(np.asarray(q, np.float64).reshape(1, 1, 2), K, DIST).ravel()
+    v = np.r_[x, 1.0]
+    return v / np.linalg.norm(v)
+
+
 def test_point_from_pixel_depth_inverts_opencv_projection():
     p_cam = _points()
     q_px, _ = cv2.projectPoints(p_cam, np.zeros(3), np.zeros(3), K, DIST)
@@ -58,10 +64,13 @@ def test_point_from_pixel_plane_meets_the_plane():
     assert bool(ok.all())
     np.testing.assert_allclose(np.asarray(p_base), base.transform_points(T, on_plane), atol=1e-9)
     # parallel to the plane, and behind the camera: flagged, finite
-    _, ok_par = point_from_pixel_plane(q_px[0, 0], jnp.array([1.0, 0.0, 0.0, 0.0]), CAM, T)
+    # a plane that contains no point of the ray: normal perpendicular to the ray, offset 1 m
+    v = _opencv_ray(q_px[0, 0])
+    n_par = np.cross(v, [0.0, 1.0, 0.0])
+    p_par, ok_par = point_from_pixel_plane(q_px[0, 0], jnp.r_[n_par, 1.0], CAM, T)
     p_bad, ok_back = point_from_pixel_plane(q_px[0, 0], jnp.r_[n, -d], CAM, T)
     assert not bool(ok_back) and np.all(np.isfinite(np.asarray(p_bad)))
-    assert not bool(ok_par) or abs(float(jnp.asarray(q_px[0, 0, 0]) - 321.0)) > 0
+    assert not bool(ok_par) and np.all(np.isfinite(np.asarray(p_par)))
 
 
 @pytest.mark.parametrize("seed", range(4))

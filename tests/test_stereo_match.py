@@ -35,6 +35,7 @@ import pytest
 
 from binjax.cli import main
 from binjax.errors import InputError
+from binjax.io import read_pfm
 from binjax.stereo import (
     PLANE_DEGENERATE,
     PLANE_FEW,
@@ -59,16 +60,6 @@ SCENES = ("Adirondack", "Motorcycle", "Teddy")
 
 
 # ----------------------------------------------------------------------------- helpers
-
-
-def read_pfm(path: Path) -> np.ndarray:
-    """Middlebury's PFM: header ``Pf``, ``W H``, scale (< 0: little-endian), rows bottom-up."""
-    with open(path, "rb") as f:
-        assert f.readline().strip() == b"Pf"
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        a = np.fromfile(f, dtype="<f4" if scale < 0 else ">f4").reshape(h, w)
-    return np.flipud(a).astype(np.float64)  # inf = unknown
 
 
 def plain_opencv_sift(left, right):

@@ -8,10 +8,15 @@ missing, unparsable or incomplete file. Every writer replaces its file atomicall
 
 Robot poses: ``read_robot_poses`` (ViSP, 4x4 matrices, time-stamped CSV) returns
 ``T_base_flange`` (N, 4, 4) in metres; ``read_pose_csv`` keeps the time stamps.
+
+Stereo benchmarks: ``read_middlebury_calib`` (Middlebury 2014 ``calib.txt``) and ``read_pfm``
+(its ground-truth disparities).
 """
 
 from ._cameramodel import read_cameramodel as read_cameramodel
 from ._cameramodel import write_cameramodel as write_cameramodel
+from ._middlebury import read_middlebury_calib as read_middlebury_calib
+from ._middlebury import read_pfm as read_pfm
 from ._opencv_yaml import read_opencv_yaml as read_opencv_yaml
 from ._opencv_yaml import write_opencv_yaml as write_opencv_yaml
 from ._poses import POSE_FORMATS as POSE_FORMATS
@@ -23,6 +28,8 @@ from ._ros import write_ros_camera_info as write_ros_camera_info
 from ._visp import read_visp_camera as read_visp_camera
 
 __all__ = [
+    "read_middlebury_calib",
+    "read_pfm",
     "read_cameramodel",
     "write_cameramodel",
     "read_opencv_yaml",
