@@ -29,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import read_middlebury_calib
 
 HEADER = "x_left,y_left,x_right,y_right,disparity,x,y,z"
 
@@ -167,6 +166,8 @@ def _stereo(args) -> int:
         masks.append(m)
     t_maps = 0.0
     if args.middlebury is not None:
+        from ..io import read_middlebury_calib
+
         geo = {"source": "middlebury", **read_middlebury_calib(args.middlebury)}
         size = tuple(geo.pop("size"))
         if size != (left.shape[1], left.shape[0]):
