@@ -4,6 +4,7 @@
 """
 
 from . import calibration as calibration
+from . import dualarm as dualarm
 from . import handeye as handeye
 from . import hema_cobra as hema_cobra
 from . import hema_scara as hema_scara
@@ -14,6 +15,7 @@ from ._report import write_report as write_report
 REGISTRY = {
     "calibration": calibration,
     "handeye": handeye,
+    "dualarm": dualarm,
     "hema-cobra": hema_cobra,
     "hema-scara": hema_scara,
 }
@@ -23,6 +25,7 @@ __all__ = [
     "ExperimentResult",
     "check_report_dir",
     "calibration",
+    "dualarm",
     "handeye",
     "hema_cobra",
     "hema_scara",

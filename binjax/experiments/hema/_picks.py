@@ -8,8 +8,10 @@ from tqdm import tqdm
 
 from ...errors import InputError
 from ...synth import random_pile, remove_object, top_face, topmost
+from .._stats import mean_ci as mean_ci
+from .._stats import wilson as wilson
 from ._net import NetResult
-from ._settings import BINJAX_ROW, Z95, Z_SOURCES, paper_method
+from ._settings import BINJAX_ROW, Z_SOURCES, paper_method
 from ._world import World, judge_scene_pick, locate_binjax, pick_point, triangulate_z
 
 
@@ -139,23 +141,3 @@ def pick_runs(key, world: World, *, z_source: str = "net", net: NetResult | None
             picked[b] += 1
             scene = remove_object(scene, k)
     return dict(picked=picked, attempts=attempts)
-
-
-def mean_ci(x: np.ndarray, *, z: float = Z95) -> tuple[float, float, float]:
-    """Mean and its normal-approximation 95 % interval (mean - z se, mean + z se)."""
-    x = np.asarray(x, float)
-    if x.size == 0:
-        return math.nan, math.nan, math.nan
-    se = x.std(ddof=1) / math.sqrt(x.size) if x.size > 1 else 0.0
-    return float(x.mean()), float(x.mean() - z * se), float(x.mean() + z * se)
-
-
-def wilson(k: int, n: int, *, z: float = Z95) -> tuple[float, float]:
-    """Wilson score 95 % interval of a rate k / n."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h

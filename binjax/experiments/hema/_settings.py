@@ -13,7 +13,6 @@ PICK_OUTCOMES = ("picked", "no_pick", "off_face", "z_error", "bad_z")
 Z_SOURCES = ("net", "stereo", "truth", "perfect")
 BINJAX_ROW = "binjax"  # the pick runs' row of binjax's own locator (``locate_top_face``)
 LOCATOR_METHODS = ("sgbm", "sift")
-Z95 = 1.959963984540054  # the standard normal 97.5 % quantile
 
 
 @dataclasses.dataclass(frozen=True)
