@@ -21,7 +21,7 @@ import pytest
 
 from binjax.errors import InputError
 from binjax.experiments import dualarm, write_report
-from binjax.experiments.dualarm._runs import table_statistics
+from binjax.experiments.dualarm._runs import is_measured, table_statistics
 from binjax.synth import dualarm_pile
 
 REQUIRED = {
@@ -81,8 +81,8 @@ def test_metrics_follow_from_the_records(quick):
         assert len(runs) == cfg.n_runs
         per_run_truth, per_run_laser = [], []
         for t in sorted(runs, key=lambda t: t["run"]):
-            on = [r for r in t["records"][rule] if r["k"] >= 0]
-            assert len(on) == cfg.per_run  # the first per_run objects the cup landed on
+            on = [r for r in t["records"][rule] if is_measured(r)]
+            assert len(on) == cfg.per_run  # the first per_run objects measured
             per_run_truth.append(np.mean([abs(r["z_meas_mm"] - r["z_true_mm"]) for r in on]))
             per_run_laser.append(np.array([r["z_meas_mm"] - r["z_laser_mm"] for r in on]))
             # tops 807-837 mm away, the paper's distances (+- one object's tilt)

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import cv2
 import jax
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InputError
 from ..segment import atot_level, otsu_from_counts
@@ -318,7 +319,7 @@ def _candidate(cnt, T, shape, opt, a_min, a_max, img, levels) -> Candidate | Non
 
 
 def find_candidates(
-    gray: np.ndarray, *, options: CandidateOptions | None = None
+    gray: npt.ArrayLike, *, options: CandidateOptions | None = None
 ) -> list[Candidate]:
     """Near-rectangular candidate regions of one gray image (paper 002, step 1).
 

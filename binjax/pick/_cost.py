@@ -37,12 +37,17 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int, Real
 
 from ..errors import InputError
 from ._face import Face
 
 COST_TERMS = ("distance", "orientation", "scale")
+
+#: ``(delta, rho, lambda)``: (3,), checked by ``_check_weights`` (InputError on another shape)
+_Weights = Real[ArrayLike, "..."] | Sequence[float]
+#: expected ``(long, short)`` face sides (m)
+_Sides = Float[ArrayLike, " 2"] | tuple[float, float]
 
 
 class PickChoice(eqx.Module):
@@ -91,9 +96,9 @@ def cost_terms(
     faces: Face,
     *,
     distance: str = "camera",
-    up_base: Float[Array, " 3"] | None = None,
+    up_base: Float[ArrayLike, " 3"] | None = None,
     max_tilt_rad: float = math.pi / 2,
-    expected_sides_m: Float[Array, " 2"] | None = None,
+    expected_sides_m: _Sides | None = None,
 ) -> Float[Array, "n 3"]:
     """The normalised terms ``(D_n, O_n, S_n)`` of eq. 2 for the candidates of one image.
 
@@ -151,7 +156,7 @@ def cost_terms(
 
 
 def pick_costs(
-    terms: Float[Array, "n 3"], weights: Float[Array, " 3"], ok: Bool[Array, " n"]
+    terms: Float[ArrayLike, "n 3"], weights: _Weights, ok: Bool[ArrayLike, " n"]
 ) -> Float[Array, " n"]:
     """Eq. 2: ``p = D_n delta + O_n rho + S_n lambda`` per candidate, ``+inf`` where not ok.
 
@@ -171,12 +176,12 @@ def pick_costs(
 
 def select_pick(
     faces: Face,
-    weights: Float[Array, " 3"],
+    weights: _Weights,
     *,
     distance: str = "camera",
-    up_base: Float[Array, " 3"] | None = None,
+    up_base: Float[ArrayLike, " 3"] | None = None,
     max_tilt_rad: float = math.pi / 2,
-    expected_sides_m: Float[Array, " 2"] | None = None,
+    expected_sides_m: _Sides | None = None,
 ) -> PickChoice:
     """The candidate to pick (eq. 3): the lowest eq. 2 cost among the usable candidates.
 

@@ -11,7 +11,7 @@ jit / vmap over candidates); degenerate input comes back as ``ok = False`` with 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..camera import CameraModel
 from ..errors import InputError
@@ -60,10 +60,11 @@ def _finite(x) -> Bool[Array, ""]:
 
 
 def face_from_corners(
-    corners_px: Float[Array, "4 2"],
-    plane_cam: Float[Array, " 4"],
+    # shapes (4, 2), (4,), (4, 4): checked here, another shape raises InputError
+    corners_px: Float[ArrayLike, "..."],
+    plane_cam: Float[ArrayLike, "..."],
     camera: CameraModel,
-    T_base_cam: Float[Array, "4 4"],
+    T_base_cam: Float[ArrayLike, "..."],
 ) -> Face:
     """The 3-D face of one rectangle: corner rays meet the plane; pick point, axes, sides.
 

@@ -1,7 +1,7 @@
 """Pixels to base-frame points and pick poses, in JAX (one item; batch with ``jax.vmap``)."""
 
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..camera import CameraModel, unproject
 from ..errors import InputError
@@ -15,10 +15,10 @@ def _check_T(T, name: str):
 
 
 def point_from_pixel_depth(
-    q_px: Float[Array, "*b 2"],
-    z_m: Float[Array, "*b"],
+    q_px: Float[ArrayLike, "*b 2"],
+    z_m: Float[ArrayLike, "*b"],
     camera: CameraModel,
-    T_base_cam: Float[Array, "4 4"],
+    T_base_cam: Float[ArrayLike, "..."],  # (4, 4); another shape raises InputError
 ) -> Float[Array, "*b 3"]:
     """The base-frame point seen at pixel ``q_px`` at depth ``z_m``.
 
@@ -45,10 +45,10 @@ def point_from_pixel_depth(
 
 
 def point_from_pixel_plane(
-    q_px: Float[Array, " 2"],
-    plane_cam: Float[Array, " 4"],
+    q_px: Float[ArrayLike, " 2"],
+    plane_cam: Float[ArrayLike, " 4"],
     camera: CameraModel,
-    T_base_cam: Float[Array, "4 4"],
+    T_base_cam: Float[ArrayLike, "..."],  # (4, 4); another shape raises InputError
 ) -> tuple[Float[Array, " 3"], Bool[Array, ""]]:
     """The base-frame point where pixel ``q_px``'s ray meets a plane given in the camera frame.
 
@@ -76,10 +76,10 @@ def point_from_pixel_plane(
 
 
 def pick_pose(
-    p_base: Float[Array, " 3"],
-    yaw_rad: Float[Array, ""],
+    p_base: Float[ArrayLike, " 3"],
+    yaw_rad: Float[ArrayLike, ""],
     *,
-    normal_base: Float[Array, " 3"] | None = None,
+    normal_base: Float[ArrayLike, " 3"] | None = None,
 ) -> Float[Array, "4 4"]:
     """The pick pose ``T_base_tool`` (4, 4): tool z against the surface normal, x at ``yaw``.
 

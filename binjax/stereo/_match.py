@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int, Real
 
 from ..errors import InputError
 
@@ -259,10 +259,10 @@ def _parabola(cm, c0, cp):
 
 
 def refine_disparity(
-    left: Float[Array, "H W"],
-    right: Float[Array, "H W"],
-    q_left: Float[Array, " 2"],
-    q_right: Float[Array, " 2"],
+    left: Real[ArrayLike, "H W"],
+    right: Real[ArrayLike, "H W"],
+    q_left: Float[ArrayLike, " 2"],
+    q_right: Float[ArrayLike, " 2"],
     *,
     half_patch: int = 3,
     radius: int = 2,

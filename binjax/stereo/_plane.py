@@ -29,7 +29,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray
+from jaxtyping import Array, ArrayLike, Bool, Float, Int, PRNGKeyArray
 
 PLANE_OK = 0
 PLANE_FEW = 1
@@ -111,7 +111,9 @@ def _finish(normal, c, s, p, w, inliers) -> PlaneFit:
     return PlaneFit(normal, offset, c, rms, n_points, inliers, status == 0, status)
 
 
-def fit_plane_svd(p: Float[Array, "N 3"], *, weights: Float[Array, " N"] | None = None) -> PlaneFit:
+def fit_plane_svd(
+    p: Float[ArrayLike, "N 3"], *, weights: Float[ArrayLike, " N"] | None = None
+) -> PlaneFit:
     """Orthogonal least-squares plane: smallest right singular vector of the centred points.
 
     SYNOPSIS
@@ -131,7 +133,7 @@ def fit_plane_svd(p: Float[Array, "N 3"], *, weights: Float[Array, " N"] | None 
 
 
 def fit_plane_homogeneous(
-    p: Float[Array, "N 3"], *, weights: Float[Array, " N"] | None = None
+    p: Float[ArrayLike, "N 3"], *, weights: Float[ArrayLike, " N"] | None = None
 ) -> PlaneFit:
     """Paper 002's literal plane fit: SVD of ``[x y z 1]``, smallest right singular vector.
 
@@ -167,14 +169,14 @@ def _irls_weights(u, loss: str):
 
 def fit_plane_robust(
     key: PRNGKeyArray,
-    p: Float[Array, "N 3"],
+    p: Float[ArrayLike, "N 3"],
     *,
-    weights: Float[Array, " N"] | None = None,
-    threshold_m: float = 0.002,
+    weights: Float[ArrayLike, " N"] | None = None,
+    threshold_m: Float[ArrayLike, ""] = 0.002,
     n_hypotheses: int = 256,
     loss: str = "tukey",
     irls_iterations: int = 10,
-    scale_m: float | None = None,
+    scale_m: Float[ArrayLike, ""] | None = None,
 ) -> PlaneFit:
     """Robust plane: RANSAC (MSAC) hypotheses from ``key``, then IRLS on the centred fit.
 

@@ -17,7 +17,7 @@ epipolar-plane membership agree.
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..camera import CameraModel, project, unproject
 from ..lie import R_from_r, compose_rt, r_from_R
@@ -61,7 +61,7 @@ def rectify(
     camera0: CameraModel,
     camera1: CameraModel,
     *,
-    rt_cam1_cam0: Float[Array, " 6"] | None = None,
+    rt_cam1_cam0: Float[ArrayLike, " 6"] | None = None,
     zero_disparity: bool = True,
     iterations: int = 20,
 ) -> RectifiedPair:
@@ -163,7 +163,7 @@ def _pick(rectified: RectifiedPair, index: int):
 
 
 def rectify_points(
-    q: Float[Array, "*batch 2"],
+    q: Float[ArrayLike, "*batch 2"],
     camera: CameraModel,
     rectified: RectifiedPair,
     *,
@@ -196,7 +196,7 @@ def rectify_points(
 
 
 def unrectify_points(
-    q_rect: Float[Array, "*batch 2"],
+    q_rect: Float[ArrayLike, "*batch 2"],
     camera: CameraModel,
     rectified: RectifiedPair,
     *,

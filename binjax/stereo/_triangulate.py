@@ -26,7 +26,7 @@ Degenerate-case rule (shared, bit for bit, by ``binjax.runtime.triangulate_midpo
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from ..camera import CameraModel, unproject
 from ..lie import R_from_r, compose_rt, invert_rt
@@ -125,9 +125,9 @@ def _midpoint(v0, v1c, rt_cam1_cam0, min_angle_rad):
 
 
 def midpoint_from_rays(
-    v0_cam0: Float[Array, " 3"],
-    v1_cam1: Float[Array, " 3"],
-    rt_cam1_cam0: Float[Array, " 6"],
+    v0_cam0: Float[ArrayLike, " 3"],
+    v1_cam1: Float[ArrayLike, " 3"],
+    rt_cam1_cam0: Float[ArrayLike, " 6"],
     *,
     min_angle_rad: float = MIN_ANGLE_RAD,
 ) -> Triangulation:
@@ -154,9 +154,9 @@ def midpoint_from_rays(
 
 
 def dlt_from_rays(
-    v0_cam0: Float[Array, " 3"],
-    v1_cam1: Float[Array, " 3"],
-    rt_cam1_cam0: Float[Array, " 6"],
+    v0_cam0: Float[ArrayLike, " 3"],
+    v1_cam1: Float[ArrayLike, " 3"],
+    rt_cam1_cam0: Float[ArrayLike, " 6"],
     *,
     min_angle_rad: float = MIN_ANGLE_RAD,
 ) -> Triangulation:
@@ -213,10 +213,10 @@ def _rays(camera0, camera1, q0, q1, iterations):
 def triangulate_midpoint(
     camera0: CameraModel,
     camera1: CameraModel,
-    q0: Float[Array, " 2"],
-    q1: Float[Array, " 2"],
+    q0: Float[ArrayLike, " 2"],
+    q1: Float[ArrayLike, " 2"],
     *,
-    rt_cam1_cam0: Float[Array, " 6"] | None = None,
+    rt_cam1_cam0: Float[ArrayLike, " 6"] | None = None,
     min_angle_rad: float = MIN_ANGLE_RAD,
     iterations: int = 20,
 ) -> Triangulation:
@@ -248,10 +248,10 @@ def triangulate_midpoint(
 def triangulate_dlt(
     camera0: CameraModel,
     camera1: CameraModel,
-    q0: Float[Array, " 2"],
-    q1: Float[Array, " 2"],
+    q0: Float[ArrayLike, " 2"],
+    q1: Float[ArrayLike, " 2"],
     *,
-    rt_cam1_cam0: Float[Array, " 6"] | None = None,
+    rt_cam1_cam0: Float[ArrayLike, " 6"] | None = None,
     min_angle_rad: float = MIN_ANGLE_RAD,
     iterations: int = 20,
 ) -> Triangulation:
@@ -274,9 +274,9 @@ def triangulate_dlt(
 
 
 def depth_from_disparity(
-    d: Float[Array, "*batch"],
-    f: Float[Array, ""],
-    baseline: Float[Array, ""],
+    d: Float[ArrayLike, "*batch"],
+    f: Float[ArrayLike, ""],
+    baseline: Float[ArrayLike, ""],
     *,
     doffs_px: float = 0.0,
 ) -> Float[Array, "*batch"]:
@@ -299,9 +299,9 @@ def depth_from_disparity(
 
 
 def disparity_from_depth(
-    z: Float[Array, "*batch"],
-    f: Float[Array, ""],
-    baseline: Float[Array, ""],
+    z: Float[ArrayLike, "*batch"],
+    f: Float[ArrayLike, ""],
+    baseline: Float[ArrayLike, ""],
     *,
     doffs_px: float = 0.0,
 ) -> Float[Array, "*batch"]:
@@ -320,12 +320,12 @@ def disparity_from_depth(
 
 
 def triangulate_rectified(
-    q_left: Float[Array, " 2"],
-    q_right: Float[Array, " 2"],
-    f: Float[Array, ""],
-    baseline: Float[Array, ""],
-    c_left: Float[Array, " 2"],
-    c_right: Float[Array, " 2"],
+    q_left: Float[ArrayLike, " 2"],
+    q_right: Float[ArrayLike, " 2"],
+    f: Float[ArrayLike, ""],
+    baseline: Float[ArrayLike, ""],
+    c_left: Float[ArrayLike, " 2"],
+    c_right: Float[ArrayLike, " 2"],
     *,
     min_disparity_px: float = MIN_DISPARITY_PX,
 ) -> RectifiedTriangulation:

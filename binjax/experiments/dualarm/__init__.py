@@ -16,10 +16,13 @@ Readings (stated once here; the report repeats them):
   flange, encoder noise; ``binjax.calib.calibrate`` and ``calibrate_handeye``, eye-to-hand),
   never the truth.
 - Tables 1 and 2: "Case 1" is a bin of cradles, "Case 2" a bin of adapters; each is picked
-  in the locator's priority order and the first ``per_run`` objects the cup lands on ("eight
-  detected objects with priority") are measured. Measured distance: the pick point's z in
-  the calibrated camera 0 frame; reference: a laser reading of the top-face centre of the
-  object under the cup, along camera 0's axis, with the paper's 1 mm noise. Error: |measured
+  in the locator's priority order and the first ``per_run`` objects whose top face the cup
+  lands on ("eight detected objects with priority") are measured (a fresh bin of the same
+  kind when nothing more is located). Measured distance: the pick point's z in
+  the calibrated camera 0 frame; reference: a laser along camera 0's axis aimed at the
+  measured point, reading the true top face of the object under the cup, with the paper's
+  1 mm noise (the reading at the face's centre is reported beside it: it adds the located
+  centre's offset on tilted faces). Error: |measured
   - reference|; its std with ddof 1 (which reproduces Table 1's 0.70 / 0.44 from its rows).
 - The offset: "the offset value is applied to correct the actual distance". Read as the mean
   signed error of run 1, per kind, subtracted in runs 1-5 (run 1 in-sample); the raw errors
@@ -29,7 +32,8 @@ Readings (stated once here; the report repeats them):
   drives the pile.
 - Eq. 2's weights ("determined through a large number of experiments"): fitted by
   ``binjax.pick.fit_cost_weights`` on training bins, maximising the fraction of located
-  frames whose eq. 3 choice succeeds (every candidate's pick judged on the truth).
+  frames whose eq. 3 choice succeeds (every candidate's pick judged on the truth); the
+  start weights are kept unless the fit is strictly better on those frames.
 - The pick loop: mixed bins picked until empty, nothing is located or ``max_failures``
   consecutive failures (a failed pick leaves the pile; it is re-imaged). Success:
   ``binjax.base.judge_suction`` (the cup's disc on one face, tilt <= 30 deg, height error

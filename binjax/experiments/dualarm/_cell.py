@@ -158,9 +158,12 @@ def judge(cell: Cell, scene, frame, top: TopFace, laser=None) -> dict:
     object slot under the cup, -1 none), ``dz_mm`` (height error along the face normal),
     ``tilt_deg``, ``normal_error_deg`` (the located normal against the true top face's),
     ``z_meas_mm`` (the pick point's distance along camera 0's axis, calibrated frame),
-    ``z_true_mm`` / ``z_laser_mm`` (the true and laser distance of object k's top-face
-    centre, when ``laser`` is given), ``uncovered`` (``uncovered_fraction`` >= 0.9) and
-    ``highest`` (k is the scene's topmost object), ``p_base`` (m).
+    with ``laser``: ``z_true_mm`` / ``z_laser_mm`` (object k's top face along camera 0's
+    axis through the measured point's x, y: the laser aimed at the measured point; true,
+    and with the laser's noise draw for object k) and ``z_centre_true_mm`` /
+    ``z_centre_laser_mm`` (the same at the top face's centre), ``uncovered``
+    (``uncovered_fraction`` >= 0.9) and ``highest`` (k is the scene's topmost object),
+    ``p_base`` (m).
     """
     rec = dict(outcome="no_pick", reason=top.reason, k=-1, dz_mm=None, tilt_deg=None,
                normal_error_deg=None, z_meas_mm=None, z_true_mm=None, z_laser_mm=None,
@@ -182,8 +185,15 @@ def judge(cell: Cell, scene, frame, top: TopFace, laser=None) -> dict:
                normal_error_deg=math.degrees(math.acos(cosang)),
                uncovered=bool(uncovered_fraction(cell, scene, frame, k) >= 0.9),
                highest=bool(k == int(topmost(scene))))  # fmt: skip
-    if laser is not None:
-        rec.update(z_true_mm=1e3 * float(laser.true_m[k]), z_laser_mm=1e3 * float(laser.laser_m[k]))
+    if laser is not None:  # the laser along camera 0's axis, aimed at the measured point
+        T_cam0_base = invert_T(np.asarray(frame.T_base_cam[0], np.float64))
+        n = T_cam0_base[:3, :3] @ n_true
+        c = transform_points(T_cam0_base, laser.p_base[k])
+        z_point = (n @ c - n[0] * p_cam0[0] - n[1] * p_cam0[1]) / n[2] if abs(n[2]) > 1e-9 else c[2]
+        noise = float(laser.laser_m[k] - laser.true_m[k])
+        rec.update(z_true_mm=1e3 * float(z_point), z_laser_mm=1e3 * float(z_point + noise),
+                   z_centre_true_mm=1e3 * float(laser.true_m[k]),
+                   z_centre_laser_mm=1e3 * float(laser.laser_m[k]))  # fmt: skip
     return rec
 
 

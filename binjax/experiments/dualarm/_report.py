@@ -26,10 +26,12 @@ def statistics(cfg, cell, tables, weights, bins) -> dict:
     for rule in cfg.scale_rules:
         laser = distance_errors(tables, rule)
         truth = distance_errors(tables, rule, reference="true")
+        centre = distance_errors(tables, rule, reference="laser_centre")
         st["rules"][rule] = {
             "offset": table_statistics(laser, offset="run1"),
             "raw": table_statistics(laser, offset="none"),
             "truth": table_statistics(truth, offset="none"),
+            "centre": table_statistics(centre, offset="run1"),
             "errors_mm": {k: [e.tolist() for e in v] for k, v in laser.items()},
         }
     off = st["rules"][primary]["offset"]
@@ -144,6 +146,9 @@ def metrics(cfg, cell, st, weights) -> dict:
         out[f"distance_error_mm_mean_{k}_truth"] = metric(
             _nanmean(r["truth"][k]["mean"]), "mm (|error| vs true distance)"
         )
+        out[f"distance_error_mm_mean_{k}_centre"] = metric(
+            _nanmean(r["centre"][k]["mean"]), "mm (laser at the face centre, offset reading)"
+        )
         for other in cfg.scale_rules[1:]:
             o = st["rules"][other]["offset"][k]
             out[f"distance_error_mm_mean_{k}_{other}"] = metric(_nanmean(o["mean"]), mm)
@@ -189,9 +194,10 @@ def markdown(cfg, cell, st, weights, claim_res, wall_s: float) -> str:
         "### Tables 1 and 2: distance accuracy",
         "",
         f"Per run and kind, a bin of one kind picked in priority order; the first {cfg.per_run}"
-        " objects the cup lands on are measured: the pick point's distance along camera 0's"
-        " axis against a laser reading of that object's top-face centre (1 mm noise, the"
-        " paper's meter). The paper's offset reading: run 1's mean signed error per kind is"
+        " objects whose top face the cup lands on are measured (a fresh bin of the kind when"
+        " nothing more is located): the pick point's distance along camera 0's axis against"
+        " a laser aimed at that point along the axis (1 mm noise, the paper's meter). The"
+        " paper's offset reading: run 1's mean signed error per kind is"
         f" subtracted in every run (run 1 in-sample). Scale rule `{rule}` drives the pile.",
         "",
     ]
@@ -207,6 +213,9 @@ def markdown(cfg, cell, st, weights, claim_res, wall_s: float) -> str:
             row[f"{k} vs truth"] = _fmt(r["truth"][k]["mean"][i])
         rows.append(row)
     lines += [table_md(rows), ""]
+    lines.append("Laser at the top face's centre instead of the measured point (offset"
+                 " reading): " + ", ".join(f"{k} {_fmt(_nanmean(r['centre'][k]['mean']))} mm"
+                                          for k in KINDS) + ".")  # fmt: skip
     lines.append("Offsets (run 1): " + ", ".join(f"{k} {r['offset'][k]['offset_mm']:+.2f} mm"
                                                  for k in KINDS) + ".")  # fmt: skip
     for other in cfg.scale_rules[1:]:

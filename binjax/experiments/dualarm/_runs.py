@@ -22,56 +22,73 @@ def table_runs(key, cell: Cell, cfg: Config, options: LocateOptions) -> list[dic
     records, per reading, the measured distance and the laser's and true distance of the
     object under the cup.
 
-    Returns one dict per run and kind: ``run`` (1-based), ``kind``, ``records`` {rule:
-    [judge records]}.
+    A bin where nothing more is located is followed by a fresh bin of the same kind (at
+    most ``max_table_bins`` per run), so that every run measures ``per_run`` objects.
+
+    Returns one dict per run and kind: ``run`` (1-based), ``kind``, ``bins`` (used),
+    ``records`` {rule: [judge records]}.
     """
     out = []
     bar = tqdm(total=cfg.n_runs * len(KINDS) * cfg.per_run, desc="dualarm tables",
                unit="object", leave=False)  # fmt: skip
     for r in range(cfg.n_runs):
         for j, kind in enumerate(KINDS):
-            k_bin = jax.random.fold_in(jax.random.fold_in(key, r), j)
-            k_pile, k_laser, k_img = jax.random.split(k_bin, 3)
-            scene = dualarm_pile(k_pile, n_objects=cfg.n_objects, kinds=[kind] * cfg.n_objects)
-            laser = laser_distances(k_laser, scene, cell.rig, sigma_m=1e-3 * cfg.laser_sigma_mm)
+            k_run = jax.random.fold_in(jax.random.fold_in(key, r), j)
             recs = {rule: [] for rule in cfg.scale_rules}
-            measured, fails = 0, 0
-            for a in range(3 * cfg.n_objects):
-                if measured >= cfg.per_run or not np.asarray(scene.valid).any():
-                    break
-                frame = render(jax.random.fold_in(k_img, a), scene, cell, light=cfg.light,
-                               supersample=cfg.table_supersample)  # fmt: skip
-                first = None
-                for rule in cfg.scale_rules:
-                    top, dt = locate(cell, frame, dataclasses.replace(options, scale_rule=rule))
-                    rec = judge(cell, scene, frame, top, laser)
-                    rec["time_ms"] = 1e3 * dt
-                    recs[rule].append(rec)
-                    first = rec if first is None else first
-                if first["k"] >= 0:
-                    measured += 1
-                    bar.update(1)
-                if first["outcome"] == "picked":
-                    scene, fails = remove_object(scene, first["k"]), 0
-                elif first["outcome"] == "no_pick":
-                    break
-                else:
-                    fails += 1
-                    if fails >= cfg.max_failures:
+            measured, n_bins = 0, 0
+            while measured < cfg.per_run and n_bins < cfg.max_table_bins:
+                k_pile, k_laser, k_img = jax.random.split(jax.random.fold_in(k_run, n_bins), 3)
+                n_bins += 1
+                scene = dualarm_pile(k_pile, n_objects=cfg.n_objects, kinds=[kind] * cfg.n_objects)
+                laser = laser_distances(k_laser, scene, cell.rig,
+                                        sigma_m=1e-3 * cfg.laser_sigma_mm)  # fmt: skip
+                fails = 0
+                for a in range(3 * cfg.n_objects):
+                    if measured >= cfg.per_run or not np.asarray(scene.valid).any():
                         break
-            out.append({"run": r + 1, "kind": kind, "records": recs})
+                    frame = render(jax.random.fold_in(k_img, a), scene, cell, light=cfg.light,
+                                   supersample=cfg.table_supersample)  # fmt: skip
+                    first = None
+                    for rule in cfg.scale_rules:
+                        opt = dataclasses.replace(options, scale_rule=rule)
+                        top, dt = locate(cell, frame, opt)
+                        rec = judge(cell, scene, frame, top, laser)
+                        rec.update(time_ms=1e3 * dt, bin=n_bins)
+                        recs[rule].append(rec)
+                        first = rec if first is None else first
+                    if is_measured(first):
+                        measured += 1
+                        bar.update(1)
+                    if first["outcome"] == "picked":
+                        scene, fails = remove_object(scene, first["k"]), 0
+                    elif first["outcome"] == "no_pick":
+                        break  # nothing located: the next bin of this run
+                    else:
+                        fails += 1
+                        if fails >= cfg.max_failures:
+                            break
+            out.append({"run": r + 1, "kind": kind, "bins": n_bins, "records": recs})
     bar.close()
     return out
 
 
+def is_measured(rec: dict) -> bool:
+    """An attempt counts as a measured object when the located face is the object's top
+    face: the cup's disc lies on it within the tilt allowance (``picked`` or ``z_error``);
+    ``off_face`` / ``tilted`` are detection failures, not distance measurements."""
+    return rec["k"] >= 0 and rec["outcome"] in ("picked", "z_error")
+
+
 def distance_errors(tables: list[dict], rule: str, *, reference: str = "laser") -> dict:
-    """Signed distance errors (mm, measured - reference) per kind and run, the first
-    ``per_run`` measured objects of each: {kind: [array per run]}. ``reference``:
-    ``"laser"`` (002's) or ``"true"`` (the render's truth)."""
-    key = "z_laser_mm" if reference == "laser" else "z_true_mm"
+    """Signed distance errors (mm, measured - reference) per kind and run over its
+    measured objects (``is_measured``): {kind: [array per run]}. ``reference``: ``"laser"``
+    (002's, aimed at the measured point), ``"true"`` (the render's truth there),
+    ``"laser_centre"`` / ``"true_centre"`` (at the top face's centre)."""
+    key = {"laser": "z_laser_mm", "true": "z_true_mm", "laser_centre": "z_centre_laser_mm",
+           "true_centre": "z_centre_true_mm"}[reference]  # fmt: skip
     out = {kind: [] for kind in KINDS}
     for t in sorted(tables, key=lambda t: t["run"]):
-        e = [r["z_meas_mm"] - r[key] for r in t["records"][rule] if r["k"] >= 0]
+        e = [r["z_meas_mm"] - r[key] for r in t["records"][rule] if is_measured(r)]
         out[t["kind"]].append(np.asarray(e, np.float64))
     return out
 
@@ -140,9 +157,14 @@ def fit_weights(key, cell: Cell, cfg: Config, options: LocateOptions) -> dict:
                 "frames": 0, "evaluations": 0, "records": records}  # fmt: skip
     fn = pick_success_fn(terms, picked, ok_per_bin=oks)
     fit = fit_cost_weights(fn, grid_step=cfg.weight_grid)
-    return {"weights": np.asarray(fit.weights).tolist(), "success": float(fit.success),
-            "start_success": float(fn(start)), "frames": len(terms),
-            "evaluations": int(fit.evaluations), "records": records}  # fmt: skip
+    s0 = float(fn(start))
+    # the grid's first maximum wins ties; with no strict gain there is no evidence to move
+    better = float(fit.success) > s0 + 1e-12
+    w = np.asarray(fit.weights) if better else start
+    return {"weights": w.tolist(), "fitted": np.asarray(fit.weights).tolist(),
+            "kept_start": not better, "success": float(fit.success), "start_success": s0,
+            "frames": len(terms), "evaluations": int(fit.evaluations),
+            "records": records}  # fmt: skip
 
 
 def pick_loop(key, cell: Cell, cfg: Config, options: LocateOptions) -> list[dict]:

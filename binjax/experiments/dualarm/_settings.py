@@ -47,6 +47,7 @@ class Config:
             after a failure, so the run goes on as the paper counts, but a pick that cannot
             succeed is not tried for ever).
         weight_grid: the coarse grid step of ``binjax.pick.fit_cost_weights``.
+        max_table_bins: bins a table run may use to measure ``per_run`` objects.
     """
 
     calib_target: str = "charuco_7x5_30mm"
@@ -64,6 +65,7 @@ class Config:
     n_bins: int = 100
     max_failures: int = 2
     weight_grid: float = 0.1
+    max_table_bins: int = 6
 
 
 QUICK = Config(
