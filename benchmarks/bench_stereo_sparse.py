@@ -10,7 +10,9 @@ knn + ratio 0.8, cross-check, |dy| <= 1, same octave), interleaved in one proces
 each path's median |d - d_GT| and share within 1 px at its left keypoints. (2) Plane fits
 of ``--sets`` point sets of 200 points: ``jit(vmap(fit_plane_svd))`` and
 ``jit(vmap(fit_plane_homogeneous))`` vs a numpy ``np.linalg.svd`` loop of the same fit,
-and ``jit(vmap(fit_plane_robust))`` (RANSAC 256 hypotheses + 10 IRLS steps) alone.
+and ``jit(vmap(fit_plane_robust))`` (RANSAC 256 hypotheses + 10 IRLS steps) alone. (3) Eq. 1
+for ``--points`` rectified matches: ``jit(vmap(triangulate_rectified))`` vs the formula
+vectorised in numpy, with the error against the known points.
 """
 
 import argparse
@@ -22,7 +24,13 @@ import numpy as np
 from _common import REPO, interleaved, ms, stats, table
 
 from binjax.io import read_pfm
-from binjax.stereo import fit_plane_homogeneous, fit_plane_robust, fit_plane_svd, match_sift
+from binjax.stereo import (
+    fit_plane_homogeneous,
+    fit_plane_robust,
+    fit_plane_svd,
+    match_sift,
+    triangulate_rectified,
+)
 
 MIDDLEBURY = REPO.parent / "shared" / "realdata" / "middlebury2014_quarter"
 SCENES = ("Adirondack", "Motorcycle", "Teddy")
@@ -185,10 +193,45 @@ def bench_planes(n_sets: int, repeats: int) -> None:
     print(f"max 1 - |n_binjax . n_numpy| (centred fit): {agree:.1e}")
 
 
+def numpy_eq1(ql, qr, f, b, cl, cr):
+    """Eq. 1 in numpy, vectorised: d = x_l - x_r, x = b (x_r - c_x') / d, y, z = f b / d."""
+    d = (ql[:, 0] - cl[0]) - (qr[:, 0] - cr[0])
+    return np.stack([b * (ql[:, 0] - cl[0]) / d, b * (ql[:, 1] - cl[1]) / d, f * b / d], -1)
+
+
+def bench_triangulation(n_points: int, repeats: int) -> None:
+    """(3) Eq. 1 for ``n_points`` rectified matches: ``jit(vmap(triangulate_rectified))``
+    vs the same formula vectorised in numpy (the peer: one numpy expression, no loop)."""
+    rng = np.random.default_rng(0)
+    f, b = 1100.0, 0.12
+    cl, cr = np.array([320.0, 240.0]), np.array([318.0, 240.0])
+    p = np.c_[rng.uniform(-0.2, 0.2, (n_points, 2)), rng.uniform(0.8, 0.84, n_points)]
+    ql = f * p[:, :2] / p[:, 2:] + cl
+    qr = f * (p[:, :2] - [b, 0.0]) / p[:, 2:] + cr
+    one = lambda a, c: triangulate_rectified(a, c, f, b, cl, cr)  # noqa: E731
+    tri = jax.jit(jax.vmap(one))
+    QL, QR = jax.numpy.asarray(ql), jax.numpy.asarray(qr)
+    fns = {
+        "jit(vmap(triangulate_rectified))": lambda: jax.block_until_ready(tri(QL, QR).p_rect0),
+        "numpy Eq. 1 (vectorised)": lambda: numpy_eq1(ql, qr, f, b, cl, cr),
+    }
+    for fn in fns.values():
+        fn()
+    t = interleaved(fns, repeats)
+    med = {k: stats(v)[1] for k, v in t.items()}
+    ref = med["numpy Eq. 1 (vectorised)"]
+    rows = [(k, ms(stats(v)[0]), ms(med[k]), f"{ref / med[k]:.2f}x") for k, v in t.items()]
+    err = float(np.max(np.abs(np.asarray(tri(QL, QR).p_rect0) - p)))
+    print(f"\n(3) Eq. 1 triangulation of {n_points} matches, {repeats} repeats")
+    print(table(rows, ("path", "min", "median", "speed vs numpy")))
+    print(f"max |p - p_true| (binjax): {err:.1e} m")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--sets", type=int, default=256)
+    ap.add_argument("--points", type=int, default=10_000)
     args = ap.parse_args()
     print(
         f"OpenCV {cv2.__version__}, cv2.getNumThreads() = {cv2.getNumThreads()},"
@@ -197,6 +240,7 @@ def main():
     )
     bench_matching(args.repeats)
     bench_planes(args.sets, max(4 * args.repeats, 20))  # ms-scale: more repeats
+    bench_triangulation(args.points, max(4 * args.repeats, 20))
 
 
 if __name__ == "__main__":

@@ -254,7 +254,10 @@ def _check_quick(mod, tmp_path):
 
 def _check_binjax_row(mod, res, body):
     """The "binjax" row (module docstring's claim): its metrics, its attempts, its rate."""
-    for name, unit in (("picked_per_bin_mean_binjax", "objects"),
+    for name, unit in (("picked_per_bin_mean_binjax", "objects (the run going on after a"
+                        " failure)"),
+                       ("picked_per_bin_mean_binjax_stop_at_failure",
+                        "objects (before the first failure)"),
                        ("pick_success_rate_binjax", "fraction (of pick attempts)")):  # fmt: skip
         assert body["metrics"][name]["paper"] is None and body["metrics"][name]["unit"] == unit
     pk = res.results["picks"]["binjax"]
@@ -269,9 +272,25 @@ def _check_binjax_row(mod, res, body):
     ok = [a["outcome"] == "picked" for a in pk["attempts"]]
     assert rate == sum(ok) / len(ok)
     assert res.metrics["picked_per_bin_mean_binjax"]["value"] == np.mean(pk["picked_per_bin"])
+    # both counts recomputed from the attempts: every success, and those before a failure
+    for b in range(mod.QUICK.n_bins):
+        outs = [a["outcome"] for a in pk["attempts"] if a["bin"] == b]
+        assert pk["picked_per_bin"][b] == outs.count("picked")
+        lead = next((i for i, o in enumerate(outs) if o != "picked"), len(outs))
+        assert pk["picked_per_bin_stop_at_failure"][b] == lead
+        assert len(outs) <= mod.QUICK.n_objects  # the run goes on for n_objects steps at most
+    stop = res.metrics["picked_per_bin_mean_binjax_stop_at_failure"]["value"]
+    assert stop == np.mean(pk["picked_per_bin_stop_at_failure"])
     net = res.results["picks"]["net"]["attempts"]
     net_rate = sum(a["outcome"] == "picked" for a in net) / len(net)
-    assert rate >= mod.CLAIMS.pick_binjax_rate_min and rate > net_rate, (rate, net_rate)
+    n = k = 0  # the claim's count: each bin's attempts up to its first failure
+    for b in range(mod.QUICK.n_bins):
+        outs = [a["outcome"] for a in pk["attempts"] if a["bin"] == b]
+        lead = next((i for i, o in enumerate(outs) if o != "picked"), len(outs))
+        n, k = n + min(lead + 1, len(outs)), k + lead
+    rate_stop = res.metrics["pick_success_rate_binjax_stop_at_failure"]["value"]
+    assert rate_stop == k / n
+    assert rate_stop >= mod.CLAIMS.pick_binjax_rate_min and rate_stop > net_rate
 
 
 @pytest.mark.slow

@@ -22,6 +22,7 @@ from binjax.pick import (
     cost_terms,
     face_from_corners,
     find_candidates,
+    find_candidates_depth,
     fit_cost_weights,
     judge_pick,
     judge_suction,
@@ -122,6 +123,33 @@ def test_dark_objects_on_a_bright_background():
     assert len(cands) == len(truths)
     for t in truths:
         assert min(np.linalg.norm(c.corners_px - t, axis=1).max() for c in cands) < 1.0
+
+
+def test_depth_candidates_split_touching_faces_of_one_brightness():
+    """Two touching 120 x 80 px faces of one brightness, one 25 mm above the other (about 5 px
+    more disparity): no gray level separates them, the height layers do. The upper face's
+    corners (drawn with known corners) come back within 1 px; a lone face on a flat floor
+    too; nothing valid gives nothing; bad options are one error."""
+    d = np.full((H, W), 150.0)  # the bin floor
+    lower = np.array([[250, 200], [370, 200], [370, 280], [250, 280]], np.int32)
+    upper = np.array([[330, 230], [450, 230], [450, 310], [330, 310]], np.int32)
+    cv2.fillPoly(d, [lower], 155.0)
+    cv2.fillPoly(d, [upper], 160.0)
+    gray = np.full((H, W), 20, np.uint8)
+    cv2.fillPoly(gray, [lower, upper], 200)
+    assert len(find_candidates(gray)) == 0  # one blob, not a rectangle: the gray path fails
+    got = find_candidates_depth(d, layer_px=2.5, n_layers=1)
+    assert len(got) == 1
+    c = got[0].corners_px
+    want = order_corners(upper.astype(float) + [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    assert np.max(np.abs(c - want)) <= 1.0, (c, want)
+    # with more layers the lower face appears as well (its region reaches under the upper one)
+    assert len(find_candidates_depth(d, layer_px=2.5, n_layers=3)) >= 1
+    assert find_candidates_depth(np.full((H, W), np.nan), layer_px=2.0) == []
+    with pytest.raises(InputError, match="layer_px"):
+        find_candidates_depth(d, layer_px=0.0)
+    with pytest.raises(InputError, match="disparity"):
+        find_candidates_depth(d[0], layer_px=1.0)
 
 
 def test_order_corners_is_one_order_for_any_start_and_orientation():

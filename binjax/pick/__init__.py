@@ -29,6 +29,7 @@ from ..base import judge_suction as judge_suction
 from ._candidates import Candidate as Candidate
 from ._candidates import CandidateOptions as CandidateOptions
 from ._candidates import find_candidates as find_candidates
+from ._candidates import find_candidates_depth as find_candidates_depth
 from ._candidates import order_corners as order_corners
 from ._cost import COST_TERMS as COST_TERMS
 from ._cost import PickChoice as PickChoice
@@ -65,6 +66,7 @@ __all__ = [
     "Candidate",
     "CandidateOptions",
     "find_candidates",
+    "find_candidates_depth",
     "order_corners",
     "Face",
     "face_from_corners",

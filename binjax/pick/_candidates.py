@@ -397,12 +397,78 @@ def find_candidates(
             if cand is not None:
                 found.append(cand)
 
+    return _merge(found, opt.max_iou)
+
+
+def _merge(found: list[Candidate], max_iou: float) -> list[Candidate]:
+    """Greedy merge of overlapping candidates (the more rectangular, then the larger, then the
+    lower level kept), sorted by area, largest first (ties by centre y then x)."""
     boxes = {}
     for c in found:
         ys, xs = np.nonzero(c.mask)
         boxes[id(c)] = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
     kept: list[Candidate] = []
     for c in sorted(found, key=lambda c: (-c.rectangularity, -c.area_px, c.threshold)):
-        if all(_iou(c, k, boxes) <= opt.max_iou for k in kept):
+        if all(_iou(c, k, boxes) <= max_iou for k in kept):
             kept.append(c)
     return sorted(kept, key=lambda c: (-c.area_px, c.center_px[1], c.center_px[0]))
+
+
+def find_candidates_depth(
+    disparity: np.ndarray,
+    *,
+    layer_px: float,
+    n_layers: int = 3,
+    options: CandidateOptions | None = None,
+) -> list[Candidate]:
+    """Near-rectangular regions of the highest height layers of a dense disparity map.
+
+    binjax's fallback for what no gray level separates (not paper 002's step 1): touching
+    faces of one brightness, or printed faces that every threshold breaks apart. Objects
+    lying on others are nearer the camera, so their faces stand out in disparity. With
+    ``d_top`` the 99.5th percentile of the valid disparities, each level ``d_top - k
+    layer_px`` (k = 1 .. ``n_layers``) gives the binary image ``disparity > level``,
+    cleaned, contoured and filtered exactly as ``find_candidates``' binary images
+    (``options``' area, rectangularity, border and morphology rules; no gray-level
+    refinement: the corners are the contour's ``cv2.minAreaRect``, so they carry the dense
+    matcher's edge fattening, about one block radius); then merged the same way.
+
+    Args:
+        disparity: (H, W) float disparities (px); NaN or inf where invalid.
+        layer_px: the disparity step between levels (px, > 0): about half an object's
+            height in disparity at the top's distance (``d_top^2 h / (f b)``).
+        n_layers: levels tried (>= 1).
+        options: ``CandidateOptions`` (its ``levels``, ``offsets``, ``polarity``,
+            ``blur_sigma_px`` and ``refine`` do not apply).
+
+    Returns:
+        list of ``Candidate`` (``threshold``: the disparity level, px), largest first; empty
+        when no disparity is valid or nothing qualifies.
+
+    Raises:
+        InputError: not an (H, W) array, or bad ``layer_px`` / ``n_layers``.
+    """
+    opt = CandidateOptions() if options is None else options
+    d = np.asarray(disparity, np.float64)
+    if d.ndim != 2 or d.size == 0:
+        raise InputError(f"disparity must be a non-empty (H, W) array, got shape {d.shape}")
+    if not (math.isfinite(layer_px) and layer_px > 0) or int(n_layers) < 1:
+        raise InputError(f"need layer_px > 0 and n_layers >= 1, got {layer_px}, {n_layers}")
+    valid = np.isfinite(d)
+    if not valid.any():
+        return []
+    H, W = d.shape
+    a_min = float(opt.area_px[0])
+    a_max = 0.5 * H * W if opt.area_px[1] is None else float(opt.area_px[1])
+    kernel = np.ones((opt.morph_px, opt.morph_px), np.uint8) if opt.morph_px > 1 else None
+    top = float(np.percentile(d[valid], 99.5))
+    found: list[Candidate] = []
+    for k in range(1, int(n_layers) + 1):
+        level = top - k * float(layer_px)
+        binary = _clean((valid & (d > level)).astype(np.uint8), kernel)
+        contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        for cnt in contours:
+            cand = _candidate(cnt, level, (H, W), opt, a_min, a_max, None, None)
+            if cand is not None:
+                found.append(cand)
+    return _merge(found, opt.max_iou)

@@ -2,7 +2,9 @@
 
 One rectified pair in, one checked pick pose out:
 
-1. candidates: near-rectangular regions of the left image (``find_candidates``);
+1. candidates: near-rectangular regions of the left image (``find_candidates``); when no
+   gray level gives one, the height layers of a dense disparity map
+   (``find_candidates_depth``, binjax's fallback);
 2. masked SIFT inside them, matched to the right image along rectified rows
    (``binjax.stereo.match_sift``: one-to-one, ratio test, scale rule, sub-pixel disparity);
 3. Eq. 1 triangulation of every match in the left rectified frame
@@ -20,6 +22,7 @@ left rectified camera's frame, then in the base frame through
 import dataclasses
 from typing import NamedTuple
 
+import cv2
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -34,7 +37,7 @@ from ..stereo import (
     match_sift,
     triangulate_rectified,
 )
-from ._candidates import Candidate, CandidateOptions, find_candidates
+from ._candidates import Candidate, CandidateOptions, find_candidates, find_candidates_depth
 from ._cost import select_pick
 from ._face import Face, face_from_corners
 
@@ -63,6 +66,11 @@ class LocateOptions:
             disparities ``f b / z``.
         max_points: at most this many dense matches per face enter the plane fit (evenly
             subsampled; ``"sgbm"`` only).
+        depth_fallback: when no gray level gives a candidate, look for them in the height
+            layers of a dense SGBM disparity map over ``depth_range_m``
+            (``find_candidates_depth``; binjax's fallback, not paper 002's step 1), then go
+            on with ``method``'s matches inside them.
+        layer_m: the height step between those layers (m; about half an object's height).
     """
 
     candidates: CandidateOptions = dataclasses.field(default_factory=CandidateOptions)
@@ -78,6 +86,8 @@ class LocateOptions:
     method: str = "sift"
     depth_range_m: tuple[float, float] = (0.25, 1.5)
     max_points: int = 512
+    depth_fallback: bool = True
+    layer_m: float = 0.012
 
 
 class TopFace(NamedTuple):
@@ -142,6 +152,23 @@ def rect0_to_base(rectified: RectifiedPair, T_base_cam0) -> np.ndarray:
     T_rect0_cam0 = np.eye(4)
     T_rect0_cam0[:3, :3] = np.asarray(rectified.R_rect0_cam0)
     return T @ invert_T(T_rect0_cam0)
+
+
+def _depth_candidates(left, right, fb: float, opt: LocateOptions) -> list[Candidate]:
+    """``find_candidates_depth`` on the dense SGBM disparities of the pair, kept where the
+    left image is on the objects' side of Otsu's level (``candidates.polarity``: the bin,
+    its rim and the table drop out, so the top layer is the objects')."""
+    _, obj = cv2.threshold(left, 0, 1, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    obj = obj.astype(bool) if opt.candidates.polarity == "bright" else ~obj.astype(bool)
+    m = _match(left, right, obj, fb, dataclasses.replace(opt, method="sgbm"))
+    if len(m.disparity) == 0:
+        return []
+    disp = np.full(left.shape, np.nan)
+    ij = np.rint(m.q_left).astype(int)
+    disp[ij[:, 1], ij[:, 0]] = m.disparity
+    d_top = float(np.percentile(m.disparity, 99.5))
+    layer_px = d_top * d_top * opt.layer_m / fb  # the height step at the top's distance
+    return find_candidates_depth(disp, layer_px=layer_px, options=opt.candidates)
 
 
 def _match(left, right, mask, fb: float, opt: LocateOptions):
@@ -214,7 +241,11 @@ def locate_top_face(
         raise InputError(f"min_points must be >= 3 (a plane needs 3 points), got {opt.min_points}")
     T_base_rect0 = rect0_to_base(rectified, T_base_cam0)
 
+    P0, P1 = np.asarray(rectified.P0), np.asarray(rectified.P1)
+    f, b = P0[0, 0], abs(float(rectified.baseline_m))
     cands: list[Candidate] = find_candidates(left, options=opt.candidates)
+    if not cands and opt.depth_fallback:
+        cands = _depth_candidates(left, right, f * b, opt)
     n = len(cands)
     empty = np.zeros((0, 3)), np.zeros(0, int)
     if n == 0:
@@ -222,8 +253,6 @@ def locate_top_face(
     labels = np.zeros(left.shape, np.int32)
     for k in range(n - 1, -1, -1):  # largest first: smaller ones on top where they overlap
         labels[cands[k].mask] = k + 1
-    P0, P1 = np.asarray(rectified.P0), np.asarray(rectified.P1)
-    f, b = P0[0, 0], abs(float(rectified.baseline_m))
     m = _match(left, right, labels > 0, f * b, opt)
     if len(m.disparity) == 0:
         return _none("no_texture", cands, np.zeros(n, int), np.full(n, np.nan), *empty)

@@ -108,7 +108,7 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
     t0 = time.perf_counter()
     k_cal, k_tab, k_w, k_pick = jax.random.split(key, 4)
     cell = calibrate_cell(k_cal, cfg)
-    options = LocateOptions(scale_rule=cfg.scale_rules[0])
+    options = LocateOptions(scale_rule=cfg.scale_rules[0], depth_range_m=tuple(cfg.depth_range_m))
     tables = table_runs(k_tab, cell, cfg, options)
     weights = fit_weights(k_w, cell, cfg, options) if cfg.n_train_bins else None
     if weights is None:

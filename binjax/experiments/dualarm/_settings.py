@@ -48,6 +48,9 @@ class Config:
             succeed is not tried for ever).
         weight_grid: the coarse grid step of ``binjax.pick.fit_cost_weights``.
         max_table_bins: bins a table run may use to measure ``per_run`` objects.
+        depth_range_m: camera-0 depths the dense matcher searches (m; the cell's working
+            range: the bin's rim at 741 mm to below its floor at 861 mm), used by the
+            locator's depth fallback (``LocateOptions.depth_range_m``).
     """
 
     calib_target: str = "charuco_7x5_30mm"
@@ -66,6 +69,7 @@ class Config:
     max_failures: int = 2
     weight_grid: float = 0.1
     max_table_bins: int = 6
+    depth_range_m: tuple[float, float] = (0.70, 0.90)
 
 
 QUICK = Config(

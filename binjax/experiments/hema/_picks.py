@@ -101,18 +101,28 @@ def pick_runs(key, world: World, *, z_source: str = "net", net: NetResult | None
     "binjax" included (binjax's own locator; a face not located is a NO_PICK with its
     ``reason``, and each attempt records the located pose's ``tilt_deg``).
 
+    The "binjax" row always goes on after a failed pick (the pile as it lay, re-imaged at
+    the next step: ``cfg.n_objects`` steps at most, a NO_PICK still ends it), so that both
+    counts come from one run: successes per bin over the whole run (the papers' count) and
+    the successes before the first failure (the stop-at-first-failure rule: the same steps,
+    since every step has its own key). The other rows follow ``cfg.stop_on_failure``.
+
     Returns:
-        {"picked": (n_bins,) int objects picked per bin, "attempts": one record per pick}.
+        {"picked": (n_bins,) int objects picked per bin, "picked_stop": (n_bins,) int of
+        them before the first failed attempt, "attempts": one record per pick}.
     """
     cfg = world.cfg
     T_f = world.mount(cfg.pick_height_m)
     picked = np.zeros(cfg.n_bins, int)
+    picked_stop = np.zeros(cfg.n_bins, int)
+    go_on = z_source == BINJAX_ROW or not cfg.stop_on_failure
     attempts = []
     keys = jax.random.split(key, max(cfg.n_bins, 1))
     desc = "pick runs (binjax locator)" if z_source == BINJAX_ROW else f"pick runs (z: {z_source})"
     for b in tqdm(range(cfg.n_bins), desc=desc, unit="bin", leave=False):
         kp, kr = jax.random.split(keys[b])
         scene = random_pile(kp, n_objects=cfg.n_objects, block_size_m=cfg.block_size_m)
+        failed = False
         for step in range(cfg.n_objects):
             frame = world.render(jax.random.fold_in(kr, step), scene, T_f)
             loc = locate(world, frame, z_source=z_source, net=net, scene=scene)
@@ -135,9 +145,11 @@ def pick_runs(key, world: World, *, z_source: str = "net", net: NetResult | None
                 | extra
             )
             if outcome != "picked":
-                if cfg.stop_on_failure:
+                failed = True
+                if not go_on:
                     break
                 continue
             picked[b] += 1
+            picked_stop[b] += not failed
             scene = remove_object(scene, k)
-    return dict(picked=picked, attempts=attempts)
+    return dict(picked=picked, picked_stop=picked_stop, attempts=attempts)

@@ -163,7 +163,10 @@ def _binjax_md(cfg, world, pk) -> str:
         " face at the height of that face's own fitted plane. The same bins, the same"
         " success rule and counting: the located pose may be tilted"
         f" ({tilt_txt} from vertical); the vertical-drop rule judges its position. A face"
-        f" not located is a NO_PICK (reasons: {why_txt})."
+        f" not located is a NO_PICK (reasons: {why_txt}). Its run goes on after a failed"
+        " pick (the pile re-imaged), and it is counted both ways:"
+        f" {np.mean(pk['picked']):.2f} objects per bin over the whole run,"
+        f" {np.mean(pk['picked_stop']):.2f} before the first failure."
     )
 
 

@@ -107,7 +107,16 @@ def summarise(cfg, paper, seg, train, held, nets, z_st, picks) -> types.SimpleNa
         k_full = int(np.sum(p >= paper.picked))
         n_att = len(pk["attempts"])
         n_ok = sum(a["outcome"] == "picked" for a in pk["attempts"])
+        mean_stop = float(np.mean(pk["picked_stop"])) if len(p) else math.nan
+        n_stop = n_ok_stop = 0  # attempts up to (and with) each bin's first failure
+        for b in range(len(p)):
+            outs = [a["outcome"] for a in pk["attempts"] if a["bin"] == b]
+            lead = next((i for i, o in enumerate(outs) if o != "picked"), len(outs))
+            n_stop += min(lead + 1, len(outs))
+            n_ok_stop += lead
         pick_stats[src] = dict(mean=mean, lo=lo, hi=hi, k_full=k_full, n=len(p),
+                               mean_stop=mean_stop,
+                               rate_stop=n_ok_stop / n_stop if n_stop else math.nan,
                                wilson=wilson(k_full, len(p)), n_attempts=n_att, n_picked=n_ok,
                                rate=n_ok / n_att if n_att else math.nan,
                                rate_ci=wilson(n_ok, n_att))  # fmt: skip
@@ -117,7 +126,7 @@ def summarise(cfg, paper, seg, train, held, nets, z_st, picks) -> types.SimpleNa
         pick_truth=pick_stats.get("truth", {"mean": math.nan})["mean"],
         pick_perfect=pick_stats.get("perfect", {"mean": math.nan})["mean"],
         pick_net_rate=pick_stats["net"]["rate"],
-        pick_binjax_rate=pick_stats.get(BINJAX_ROW, {"rate": math.nan})["rate"],
+        pick_binjax_rate=pick_stats.get(BINJAX_ROW, {"rate_stop": math.nan})["rate_stop"],
         iou_atot=iou_def_atot, iou_otsu=iou_def_otsu, stereo_mm=st_held,
         iou_atot_by_light={li: float(seg[li]["iou"][:, j_atot].mean()) for li in seg},
         net_mm=float(e_held.mean()) if n_held else math.nan,
@@ -158,8 +167,16 @@ def _metrics(paper, st, net, picks) -> dict:
             metrics[f"picked_per_bin_mean_{src}_z"] = metric(st.pick_stats[src]["mean"], "objects")
     if BINJAX_ROW in picks:  # binjax's own locator: not the papers' method, no paper value
         ps = st.pick_stats[BINJAX_ROW]
-        metrics["picked_per_bin_mean_binjax"] = metric(ps["mean"], "objects")
+        metrics["picked_per_bin_mean_binjax"] = metric(
+            ps["mean"], "objects (the run going on after a failure)"
+        )
+        metrics["picked_per_bin_mean_binjax_stop_at_failure"] = metric(
+            ps["mean_stop"], "objects (before the first failure)"
+        )
         metrics["pick_success_rate_binjax"] = metric(ps["rate"], "fraction (of pick attempts)")
+        metrics["pick_success_rate_binjax_stop_at_failure"] = metric(
+            ps["rate_stop"], "fraction (of attempts up to each bin's first failure)"
+        )
     return metrics
 
 
@@ -181,6 +198,7 @@ def _results(cfg, claims, claim_res, st, seg, train, nets, z_st, picks, wall) ->
         "stereo_z_error_mm": [v if math.isfinite(v) else None
                               for v in (1e3 * (z_st - net.z_true)).tolist()],
         "picks": {src: {"picked_per_bin": pk["picked"].tolist(),
+                        "picked_per_bin_stop_at_failure": pk["picked_stop"].tolist(),
                         "mean_ci": [st.pick_stats[src]["mean"], st.pick_stats[src]["lo"],
                                     st.pick_stats[src]["hi"]],
                         "attempts": pk["attempts"]} for src, pk in picks.items()},

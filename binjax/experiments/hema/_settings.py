@@ -195,7 +195,9 @@ class Claims:
         pick_perfect_mean_min: with perfect segmentation and z, mean picked per bin >= this
             (the pick loop and the cup model are not what limits the picks).
         pick_binjax_rate_min: with binjax's own locator (the "binjax" row), the fraction of
-            pick attempts that succeed is >= this.
+            pick attempts that succeed is >= this, counting the attempts of each bin up to
+            its first failure (the rule the papers' method's rows follow; the row's whole
+            run, going on after a failure, retries a failed pick on the unchanged pile).
         atot_minus_otsu_min / atot_minus_otsu_max: the paper's ATOT's mean IoU minus Otsu's,
             default light, is >= min / <= max.
         atot_fails_under: ((light, max IoU), ...): the paper's ATOT's mean IoU under these
@@ -257,7 +259,8 @@ def check_claims(claims: Claims, m: dict) -> dict[str, tuple[bool, str]]:
         v = m["pick_binjax_rate"]
         out["pick_binjax"] = (math.isfinite(v) and v >= c.pick_binjax_rate_min,
                               "with binjax's own locator (`locate_top_face`), the fraction of"
-                              f" pick attempts that succeed {100 * v:.0f} % >="
+                              " pick attempts up to each bin's first failure that succeed"
+                              f" {100 * v:.0f} % >="
                               f" {100 * c.pick_binjax_rate_min:.0f} % (the papers' method:"
                               f" {100 * m['pick_net_rate']:.0f} %)")  # fmt: skip
     d = m["iou_atot"] - m["iou_otsu"]
