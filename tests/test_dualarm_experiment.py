@@ -8,9 +8,9 @@ QUICK (key 0) are: offset-corrected mean |distance error| <= 1.5 mm per kind aga
 mm laser and <= 0.5 mm against the true distance; median normal error <= 2 deg; >= 80 % of
 the pick loop's attempts succeed and >= 80 % of those that land on an object land on an
 uncovered one; the binjax-calibrated baseline within 0.5 mm and T_base_cam0 within 2 mm of
-the truth. Measured on QUICK (key 0): 1.06 / 0.51 mm (laser), 0.39 / 0.26 mm (truth),
-0.36 deg, 15 of 18 attempts (the 3 failures: no candidate found), baseline 0.07 mm,
-hand-eye 0.58 mm.
+the truth. Measured on QUICK (key 0): 1.11 / 0.79 mm (laser), 0.35 / 0.38 mm (truth),
+0.38 deg, 28 of 29 attempts (the failure: no candidate found), 100 % uncovered, baseline
+0.07 mm, hand-eye 0.58 mm.
 """
 
 import json
