@@ -75,22 +75,18 @@ def check_claims(claims: Claims, cfg, cell, st) -> dict[str, tuple[bool, str]]:
     """Each claimed statement: (holds, the sentence with the measured numbers)."""
     c, out = claims, {}
     rule = cfg.scale_rules[0]
-    off = st["rules"][rule]["offset"]
-    truth = st["rules"][rule]["truth"]
-    if c.distance_mean_max_mm is not None:
+    distance_claims = (
+        ("distance", "offset", c.distance_mean_max_mm, "(offset-corrected, against the laser)"),
+        ("distance_truth", "truth", c.distance_truth_mean_max_mm,
+         "against the true distance (raw)"),
+    )  # fmt: skip
+    for name, reading, bound, what in distance_claims:
+        if bound is None:
+            continue
         for k in KINDS:
-            m = _nanmean(off[k]["mean"])
-            out[f"distance_{k}"] = (m <= c.distance_mean_max_mm,
-                                    f"{k}s' mean |distance error| (offset-corrected, against"
-                                    f" the laser) {m:.2f} mm <= {c.distance_mean_max_mm:g}"
-                                    " mm")  # fmt: skip
-    if c.distance_truth_mean_max_mm is not None:
-        for k in KINDS:
-            m = _nanmean(truth[k]["mean"])
-            out[f"distance_truth_{k}"] = (m <= c.distance_truth_mean_max_mm,
-                                          f"{k}s' mean |distance error| against the true"
-                                          f" distance (raw) {m:.2f} mm <="
-                                          f" {c.distance_truth_mean_max_mm:g} mm")  # fmt: skip
+            m = _nanmean(st["rules"][rule][reading][k]["mean"])
+            out[f"{name}_{k}"] = (m <= bound, f"{k}s' mean |distance error| {what} {m:.2f} mm"
+                                  f" <= {bound:g} mm")  # fmt: skip
     if c.adapter_worse_min_runs is not None:
         w = st["adapter_worse_runs"]
         out["adapter_worse"] = (w >= c.adapter_worse_min_runs,
