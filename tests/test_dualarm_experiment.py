@@ -5,12 +5,13 @@ with ddof 1 give the printed 0.81 / 0.70 and 1.19 / 0.44), the uncovered-object 
 against scenes built by hand, the quick run's numbers against its own records (recomputed
 here from the raw distances) and the claims the report states (``QUICK_CLAIMS``), which on
 QUICK (key 0) are: offset-corrected mean |distance error| <= 1.5 mm per kind against the 1
-mm laser and <= 0.5 mm against the true distance; median normal error <= 2 deg; >= 80 % of
-the pick loop's attempts succeed and >= 80 % of those that land on an object land on an
+mm laser and <= 0.5 mm against the true distance; for both pick-loop rows (the paper's
+method, and binjax's locator with the depth-layer fallback) median normal error <= 2 deg,
+>= 80 % of attempts succeed and >= 80 % of those that land on an object land on an
 uncovered one; the binjax-calibrated baseline within 0.5 mm and T_base_cam0 within 2 mm of
-the truth. Measured on QUICK (key 0): 1.11 / 0.79 mm (laser), 0.35 / 0.38 mm (truth),
-0.38 deg, 28 of 29 attempts (the failure: no candidate found), 100 % uncovered, baseline
-0.07 mm, hand-eye 0.58 mm.
+the truth. Measured on QUICK (key 0): 1.22 / 0.62 mm (laser), 0.32 / 0.36 mm (truth);
+paper's method 18 of 21 attempts (3 bins end with no candidate), binjax 28 of 29, both
+0.38 deg and 100 % uncovered; baseline 0.07 mm, hand-eye 0.58 mm.
 """
 
 import json

@@ -41,6 +41,11 @@ Readings (stated once here; the report repeats them):
   is uncovered (>= 90 % of its top face visible to camera 0; the paper's "higher objects
   are preferred" is a rule for the picking order, and an uncovered object is the one it is
   safe to take); the single highest object's rate is reported beside it.
+- Rows: the tables, the weights and the pick loop run the paper's method as written
+  (candidates from gray levels only); the pick loop runs again as binjax's locator, which
+  adds depth-layer candidates (``binjax.pick.find_candidates_depth``) where no gray level
+  gives one (touching faces of one brightness end the paper's runs early). Claims are
+  stated for both rows.
 - Two arms: each successful pick goes to a free arm that reaches it
   (``binjax.synth.schedule_picks``; reach and cycle figures are assumed, the paper gives
   none).
@@ -108,17 +113,21 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
     t0 = time.perf_counter()
     k_cal, k_tab, k_w, k_pick = jax.random.split(key, 4)
     cell = calibrate_cell(k_cal, cfg)
-    options = LocateOptions(scale_rule=cfg.scale_rules[0], depth_range_m=tuple(cfg.depth_range_m))
-    tables = table_runs(k_tab, cell, cfg, options)
-    weights = fit_weights(k_w, cell, cfg, options) if cfg.n_train_bins else None
+    # the paper's method: gray-level candidates only; binjax's row adds the depth fallback
+    paper = LocateOptions(scale_rule=cfg.scale_rules[0], depth_range_m=tuple(cfg.depth_range_m),
+                          depth_fallback=False)  # fmt: skip
+    tables = table_runs(k_tab, cell, cfg, paper)
+    weights = fit_weights(k_w, cell, cfg, paper) if cfg.n_train_bins else None
     if weights is None:
-        weights = {"weights": list(options.weights), "success": None, "start_success": None,
+        weights = {"weights": list(paper.weights), "success": None, "start_success": None,
                    "frames": 0, "evaluations": 0, "records": []}  # fmt: skip
-    fitted = dataclasses.replace(options, weights=tuple(weights["weights"]))
+    fitted = dataclasses.replace(paper, weights=tuple(weights["weights"]))
     bins = pick_loop(k_pick, cell, cfg, fitted)
+    binjax_opt = dataclasses.replace(fitted, depth_fallback=True)
+    bins_binjax = pick_loop(k_pick, cell, cfg, binjax_opt, desc="dualarm pick loop (binjax)")
     ex = example_frame(k_pick, cell, cfg, fitted)
     wall = time.perf_counter() - t0
-    st = statistics(cfg, cell, tables, weights, bins)
+    st = statistics(cfg, cell, tables, weights, bins, bins_binjax)
     claim_res = check_claims(claims, cfg, cell, st)
     return ExperimentResult(
         name=NAME,
@@ -145,6 +154,8 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
             "weights": {k: v for k, v in weights.items() if k != "records"},
             "pick": st["pick"],
             "bins": bins,
+            "pick_binjax": st["pick_binjax"],
+            "bins_binjax": bins_binjax,
             "wall_time_s": wall,
         },  # fmt: skip
         metrics=metrics(cfg, cell, st, weights),

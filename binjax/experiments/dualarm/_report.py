@@ -19,8 +19,9 @@ def _nanmean(x) -> float:
     return float(np.nanmean(x)) if np.isfinite(x).any() else math.nan
 
 
-def statistics(cfg, cell, tables, weights, bins) -> dict:
-    """Every number the report, the metrics and the claims use (mm, deg, s, fractions)."""
+def statistics(cfg, cell, tables, weights, bins, bins_binjax) -> dict:
+    """Every number the report, the metrics and the claims use (mm, deg, s, fractions);
+    ``bins`` is the paper's method's pick loop, ``bins_binjax`` binjax's (depth fallback)."""
     primary = cfg.scale_rules[0]
     st = {"rules": {}}
     for rule in cfg.scale_rules:
@@ -38,12 +39,21 @@ def statistics(cfg, cell, tables, weights, bins) -> dict:
     n_runs = min(len(off[k]["mean"]) for k in KINDS)
     st["adapter_worse_runs"] = int(sum(off["adapter"]["mean"][r] > off["cradle"]["mean"][r]
                                        for r in range(n_runs)))  # fmt: skip
+    st["pick"] = pick_statistics(cfg, bins)
+    st["pick_binjax"] = pick_statistics(cfg, bins_binjax)
+    tr = weights["records"]
+    st["train"] = {"attempts": len(tr), "picked": sum(a["outcome"] == "picked" for a in tr)}
+    return st
+
+
+def pick_statistics(cfg, bins) -> dict:
+    """One pick loop's figures: attempts, outcomes, rates, normals, timing, arms."""
     att = [a for b in bins for a in b["attempts"]]
     n = len(att)
     ok = sum(a["outcome"] == "picked" for a in att)
     on = [a for a in att if a["k"] >= 0]
     normals = [a["normal_error_deg"] for a in on]
-    st["pick"] = {
+    return {
         "attempts": n,
         "picked": ok,
         "rate": ok / n if n else math.nan,
@@ -66,9 +76,6 @@ def statistics(cfg, cell, tables, weights, bins) -> dict:
         if any(sum(b["share"]) > 0 for b in bins) else [math.nan, math.nan],
         "cycle_s": _nanmean([b["cycle_s"] for b in bins if math.isfinite(b["cycle_s"])]),
     }  # fmt: skip
-    tr = weights["records"]
-    st["train"] = {"attempts": len(tr), "picked": sum(a["outcome"] == "picked" for a in tr)}
-    return st
 
 
 def check_claims(claims: Claims, cfg, cell, st) -> dict[str, tuple[bool, str]]:
@@ -93,21 +100,26 @@ def check_claims(claims: Claims, cfg, cell, st) -> dict[str, tuple[bool, str]]:
                                 f"adapters' mean error exceeds cradles' in {w} of"
                                 f" {cfg.n_runs} runs (paper: 5 of 5; claim >="
                                 f" {c.adapter_worse_min_runs})")  # fmt: skip
-    p = st["pick"]
-    if c.normal_median_max_deg is not None:
-        out["normal"] = (p["normal_median_deg"] <= c.normal_median_max_deg,
-                         f"median face-normal error {p['normal_median_deg']:.2f} deg <="
-                         f" {c.normal_median_max_deg:g} deg")  # fmt: skip
-    if c.pick_success_min is not None:
-        out["pick_success"] = (p["rate"] >= c.pick_success_min,
-                               f"suction success {p['picked']} of {p['attempts']} attempts"
-                               f" ({100 * p['rate']:.1f} %) >="
-                               f" {100 * c.pick_success_min:.0f} %")  # fmt: skip
-    if c.topmost_min is not None:
-        out["topmost"] = (p["uncovered_rate"] >= c.topmost_min,
-                          f"an uncovered object under the cup in"
-                          f" {100 * p['uncovered_rate']:.1f} % of the {p['located']} attempts"
-                          f" that landed on one, >= {100 * c.topmost_min:.0f} %")  # fmt: skip
+    for row, suffix, label in (("pick", "", "the paper's method"),
+                               ("pick_binjax", "_binjax", "binjax's locator")):  # fmt: skip
+        p = st[row]
+        if c.normal_median_max_deg is not None:
+            out["normal" + suffix] = (p["normal_median_deg"] <= c.normal_median_max_deg,
+                                      f"{label}: median face-normal error"
+                                      f" {p['normal_median_deg']:.2f} deg <="
+                                      f" {c.normal_median_max_deg:g} deg")  # fmt: skip
+        if c.pick_success_min is not None:
+            out["pick_success" + suffix] = (p["rate"] >= c.pick_success_min,
+                                            f"{label}: suction success {p['picked']} of"
+                                            f" {p['attempts']} attempts"
+                                            f" ({100 * p['rate']:.1f} %) >="
+                                            f" {100 * c.pick_success_min:.0f} %")  # fmt: skip
+        if c.topmost_min is not None:
+            out["topmost" + suffix] = (p["uncovered_rate"] >= c.topmost_min,
+                                       f"{label}: an uncovered object under the cup in"
+                                       f" {100 * p['uncovered_rate']:.1f} % of the"
+                                       f" {p['located']} attempts that landed on one, >="
+                                       f" {100 * c.topmost_min:.0f} %")  # fmt: skip
     cal = cell.calibration
     if c.baseline_error_max_mm is not None:
         out["baseline"] = (cal["baseline_error_mm"] <= c.baseline_error_max_mm,
@@ -163,6 +175,17 @@ def metrics(cfg, cell, st, weights) -> dict:
         "baseline_error_mm": metric(cell.calibration["baseline_error_mm"], "mm"),
         "handeye_error_mm": metric(cell.calibration["handeye_error_mm"], "mm"),
         "weights_fit_success": metric(weights["success"], "fraction of training frames"),
+    })  # fmt: skip
+    q = st["pick_binjax"]  # binjax's locator (depth fallback): not the paper's method
+    out.update({
+        "pick_success_rate_binjax": metric(q["rate"], "fraction (of pick attempts)"),
+        "topmost_chosen_rate_binjax": metric(q["uncovered_rate"],
+                                             "fraction (uncovered object chosen)"),
+        "normal_error_deg_median_binjax": metric(q["normal_median_deg"], "deg"),
+        "picked_per_bin_mean_binjax": metric(float(np.mean(q["picked_per_bin"])),
+                                             f"objects (of {cfg.n_objects})"),
+        "stereo_time_ms_per_pair_binjax": metric(q["time_ms_median"],
+                                                 "ms (median, remap + locate)"),
     })  # fmt: skip
     return out
 
@@ -233,17 +256,10 @@ def markdown(cfg, cell, st, weights, claim_res, wall_s: float) -> str:
         f" ({', '.join(f'{v:.3f}' for v in w['weights'])}), the eq. 3 choice succeeding on"
         f" {pct(w['success'])} % of frames (start weights: {pct(w['start_success'])} %).",
         "",
-        f"Pick loop, {cfg.n_bins} mixed bins: {p['picked']} of {p['attempts']} attempts picked"
-        f" ({100 * p['rate']:.1f} %, 95 % CI {100 * p['rate_ci'][0]:.1f}-"
-        f"{100 * p['rate_ci'][1]:.1f} %); outcomes {p['outcomes']}; no-pick reasons"
-        f" {p['reasons']}. Mean {np.mean(p['picked_per_bin']):.2f} of {cfg.n_objects} objects"
-        f" picked per bin, {p['cleared']} bins cleared. Of the {p['located']} attempts that"
-        f" landed on an object, {100 * p['uncovered_rate']:.1f} % chose an uncovered one, the"
-        f" highest in"
-        f" {100 * p['highest_rate']:.1f} %. Median normal error {p['normal_median_deg']:.2f} deg,"
-        f" median |dz| {p['dz_abs_mm_median']:.2f} mm. Vision {p['time_ms_median']:.0f} ms per"
-        f" pair (median; p95 {p['time_ms_p95']:.0f} ms). Arms: left {100 * p['share'][0]:.0f} %"
-        f" / right {100 * p['share'][1]:.0f} % of picks, {p['cycle_s']:.2f} s per pick.",
+        _pick_md(cfg, p, "The paper's method (gray-level candidates only)"),
+        "",
+        _pick_md(cfg, st["pick_binjax"], "binjax's locator (the same, plus the depth-layer"
+                 " candidates where no gray level gives one: `find_candidates_depth`)"),
         "",
         "Claims:",
         "",
@@ -251,6 +267,24 @@ def markdown(cfg, cell, st, weights, claim_res, wall_s: float) -> str:
     lines += [f"- {'holds' if ok else 'NOT MET'}: {text}" for ok, text in claim_res.values()]
     lines += ["", f"Wall time {wall_s:.0f} s.", ""]
     return "\n".join(lines)
+
+
+def _pick_md(cfg, p, label: str) -> str:
+    """One pick loop's paragraph."""
+    return (
+        f"{label}, pick loop over {cfg.n_bins} mixed bins:"
+        f" {p['picked']} of {p['attempts']} attempts picked"
+        f" ({100 * p['rate']:.1f} %, 95 % CI {100 * p['rate_ci'][0]:.1f}-"
+        f"{100 * p['rate_ci'][1]:.1f} %); outcomes {p['outcomes']}; no-pick reasons"
+        f" {p['reasons']}. Mean {np.mean(p['picked_per_bin']):.2f} of {cfg.n_objects} objects"
+        f" picked per bin, {p['cleared']} bins cleared. Of the {p['located']} attempts that"
+        f" landed on an object, {100 * p['uncovered_rate']:.1f} % chose an uncovered one, the"
+        f" highest in {100 * p['highest_rate']:.1f} %. Median normal error"
+        f" {p['normal_median_deg']:.2f} deg, median |dz| {p['dz_abs_mm_median']:.2f} mm. Vision"
+        f" {p['time_ms_median']:.0f} ms per pair (median; p95 {p['time_ms_p95']:.0f} ms). Arms:"
+        f" left {100 * p['share'][0]:.0f} % / right {100 * p['share'][1]:.0f} % of picks,"
+        f" {p['cycle_s']:.2f} s per pick."
+    )
 
 
 def table_figure(cfg, st):
@@ -273,16 +307,22 @@ def table_figure(cfg, st):
 
 def pick_figure(cfg, st):
     """Picked objects per bin (histogram) and the attempts' outcomes."""
-    p = st["pick"]
-    fig, (a0, a1) = plt.subplots(1, 2, figsize=(8, 3))
-    a0.hist(p["picked_per_bin"], bins=np.arange(cfg.n_objects + 2) - 0.5, color="tab:blue")
+    p, q = st["pick"], st["pick_binjax"]
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(9, 3))
+    edges = np.arange(cfg.n_objects + 2) - 0.5
+    a0.hist([p["picked_per_bin"], q["picked_per_bin"]], bins=edges,
+            label=["paper's method", "binjax"])  # fmt: skip
     a0.set_xlabel("objects picked per bin")
     a0.set_ylabel("bins")
+    a0.legend(fontsize=8)
     names = list(p["outcomes"])
-    a1.bar(names, [p["outcomes"][n] for n in names], color="tab:green")
+    x = np.arange(len(names))
+    a1.bar(x - 0.2, [p["outcomes"][n] for n in names], 0.4, label="paper's method")
+    a1.bar(x + 0.2, [q["outcomes"][n] for n in names], 0.4, label="binjax")
+    a1.set_xticks(x, names, rotation=30)
     a1.set_ylabel("attempts")
-    a1.tick_params(axis="x", rotation=30)
-    fig.suptitle(f"pick loop: {p['picked']} of {p['attempts']} attempts picked")
+    fig.suptitle(f"pick loop: {p['picked']} of {p['attempts']} (paper's method),"
+                 f" {q['picked']} of {q['attempts']} (binjax) attempts picked")  # fmt: skip
     fig.tight_layout()
     return fig
 

@@ -167,12 +167,13 @@ def fit_weights(key, cell: Cell, cfg: Config, options: LocateOptions) -> dict:
             "records": records}  # fmt: skip
 
 
-def pick_loop(key, cell: Cell, cfg: Config, options: LocateOptions) -> list[dict]:
+def pick_loop(key, cell: Cell, cfg: Config, options: LocateOptions, *,
+              desc: str = "dualarm pick loop") -> list[dict]:  # fmt: skip
     """The pick loop over ``cfg.n_bins`` mixed bins (``dualarm_pile``'s default kinds);
     per bin its attempts and the two arms' schedule of its successful picks
     (``binjax.synth.schedule_picks``, dispatched no faster than the vision's time)."""
     bins = []
-    for b in tqdm(range(cfg.n_bins), desc="dualarm pick loop", unit="bin", leave=False):
+    for b in tqdm(range(cfg.n_bins), desc=desc, unit="bin", leave=False):
         k_pile, k_img = jax.random.split(jax.random.fold_in(key, b))
         scene = dualarm_pile(k_pile, n_objects=cfg.n_objects)
         recs = pick_bin(k_img, scene, cell, options, cfg)
