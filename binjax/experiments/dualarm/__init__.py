@@ -127,7 +127,7 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
     bins_binjax = pick_loop(k_pick, cell, cfg, binjax_opt, desc="dualarm pick loop (binjax)")
     ex = example_frame(k_pick, cell, cfg, fitted)
     wall = time.perf_counter() - t0
-    st = statistics(cfg, cell, tables, weights, bins, bins_binjax)
+    st = statistics(cfg, tables, weights, bins, bins_binjax)
     claim_res = check_claims(claims, cfg, cell, st)
     return ExperimentResult(
         name=NAME,

@@ -201,7 +201,8 @@ def pick_bin(key, scene, cell: Cell, options: LocateOptions, cfg: Config, *, on_
     """Pick one bin until it is empty, nothing is located or ``cfg.max_failures``
     consecutive attempts fail (a failed pick leaves the pile as it lay; the bin is
     re-imaged with fresh sensor noise). Returns the attempts' records (``judge``, plus
-    ``time_ms``); ``on_frame(frame, top, rec)`` sees each attempt."""
+    ``time_ms``); ``on_frame(scene, frame, top, rec)`` sees each attempt with the pile it
+    was imaged from."""
     records, fails = [], 0
     for a in range(cfg.n_objects + cfg.max_failures * cfg.n_objects):
         if not np.asarray(scene.valid).any():
@@ -212,7 +213,7 @@ def pick_bin(key, scene, cell: Cell, options: LocateOptions, cfg: Config, *, on_
         rec["time_ms"] = 1e3 * dt
         records.append(rec)
         if on_frame is not None:
-            on_frame(frame, top, rec)
+            on_frame(scene, frame, top, rec)
         if rec["outcome"] == "picked":
             scene, fails = remove_object(scene, rec["k"]), 0
             continue

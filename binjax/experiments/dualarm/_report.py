@@ -19,7 +19,7 @@ def _nanmean(x) -> float:
     return float(np.nanmean(x)) if np.isfinite(x).any() else math.nan
 
 
-def statistics(cfg, cell, tables, weights, bins, bins_binjax) -> dict:
+def statistics(cfg, tables, weights, bins, bins_binjax) -> dict:
     """Every number the report, the metrics and the claims use (mm, deg, s, fractions);
     ``bins`` is the paper's method's pick loop, ``bins_binjax`` binjax's (depth fallback)."""
     primary = cfg.scale_rules[0]

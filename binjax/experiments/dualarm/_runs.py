@@ -134,22 +134,15 @@ def fit_weights(key, cell: Cell, cfg: Config, options: LocateOptions) -> dict:
     count and the training loop's records (picked with the starting weights)."""
     terms, picked, oks, records = [], [], [], []
 
-    def seen(frame, top, rec, scene_ref):
+    def seen(scene, frame, top, rec):
         if top.found:
-            t, p, o = _candidate_outcomes(scene_ref[0], top)
+            t, p, o = _candidate_outcomes(scene, top)
             terms.append(t), picked.append(p), oks.append(o)
 
     for b in tqdm(range(cfg.n_train_bins), desc="dualarm weights (training bins)", leave=False):
         k_pile, k_img = jax.random.split(jax.random.fold_in(key, b))
         scene = dualarm_pile(k_pile, n_objects=cfg.n_objects)
-        ref = [scene]
-
-        def hook(frame, top, rec, ref=ref):
-            seen(frame, top, rec, ref)
-            if rec["outcome"] == "picked":
-                ref[0] = remove_object(ref[0], rec["k"])
-
-        records += pick_bin(k_img, scene, cell, options, cfg, on_frame=hook)
+        records += pick_bin(k_img, scene, cell, options, cfg, on_frame=seen)
     start = np.asarray(options.weights, np.float64)
     start = start / start.sum()
     if not terms:
