@@ -19,6 +19,7 @@ LAYERS = {
     "errors": 0,
     "_jax": 0,
     "base": 1,
+    "vision": 1,
     "lie": 2,
     "camera": 2,
     "targets": 2,
@@ -176,13 +177,16 @@ def test_no_private_cross_package_import(house):
     assert house["private"] == [], "\n".join(house["private"])
 
 
-def test_runtime_and_base_import_no_jax(house):
+def test_runtime_vision_and_base_import_no_jax(house):
     third = house["third_party"]
     stdlib = set(sys.stdlib_module_names)
     assert set(third.get("runtime", ())) - stdlib <= RUNTIME_THIRD_PARTY
     assert set(third.get("base", ())) - stdlib <= BASE_THIRD_PARTY
+    assert set(third.get("vision", ())) - stdlib <= RUNTIME_THIRD_PARTY
     runtime_edges = {b for a, b in house["edges"] if a == "runtime"}
-    assert runtime_edges <= {"base", "errors"}, runtime_edges
+    assert runtime_edges <= {"base", "errors", "vision"}, runtime_edges
+    vision_edges = {b for a, b in house["edges"] if a == "vision"}
+    assert vision_edges <= {"base", "errors"}, vision_edges
 
 
 def test_no_module_over_700_lines(house):

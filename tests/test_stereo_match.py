@@ -55,6 +55,7 @@ from binjax.stereo import (
     triangulate_rectified,
     unpack_octave,
 )
+from binjax.vision import refine_disparities_np
 
 SCENES = ("Adirondack", "Motorcycle", "Teddy")
 
@@ -244,6 +245,34 @@ def test_refine_disparity_flags_failures_and_is_jit_vmap_safe():
     for i in range(3):
         np.testing.assert_allclose(batch.disparity[i], eager[i].disparity, atol=1e-9)
         assert int(batch.status[i]) == int(eager[i].status)
+
+
+@pytest.mark.parametrize("dy", [0.0, 0.3, -0.6])
+def test_numpy_refinement_equals_the_jax_one(dy):
+    """``binjax.vision.refine_disparities_np`` (the runtime's, no JAX) against the JAX
+    refinement on the same matches: good ones, edge peaks, patches off the image, a flat
+    patch; the same flags (but a flat patch's edge bit) and disparities within 1e-9 px."""
+    left = _textured(3)
+    right = _shifted(left, 10.4, dy)
+    left[50:71, 90:111] = 7.0  # a flat patch
+    rng = np.random.default_rng(4)
+    q = np.stack([rng.integers(0, 200, 300), rng.integers(0, 120, 300)], -1).astype(float)
+    q[:3] = [[100.0, 60.0], [2.0, 60.0], [150.0, 118.0]]
+    guess = np.stack([q[:, 0] - 10 + rng.integers(-4, 5, 300), q[:, 1] + dy], -1)
+    for u8 in (False, True):
+        L, R = (np.clip(np.rint(x), 0, 255).astype(np.uint8) for x in (left, right)) if u8 \
+            else (left, right)  # fmt: skip
+        want = refine_disparities(L, R, q, guess)
+        got = refine_disparities_np(L, R, q, guess)
+        np.testing.assert_array_equal(got.ok, want.ok)
+        # a flat patch's correlations are all 0: its edge bit is argmax's tie-break of zeros
+        flat = (want.status & REFINE_FLAT) > 0
+        np.testing.assert_array_equal(got.status & REFINE_FLAT, want.status & REFINE_FLAT)
+        np.testing.assert_array_equal(got.status[~flat], want.status[~flat])
+        np.testing.assert_allclose(got.disparity, want.disparity, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got.score, want.score, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(got.q_left, want.q_left)
+        assert 50 < want.ok.sum() < 290  # both kinds present
 
 
 def test_match_sift_rejects_bad_input():

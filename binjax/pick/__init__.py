@@ -26,11 +26,12 @@ from ..base import Z_TOL_M as Z_TOL_M
 from ..base import check_pick as check_pick
 from ..base import judge_pick as judge_pick
 from ..base import judge_suction as judge_suction
-from ._candidates import Candidate as Candidate
-from ._candidates import CandidateOptions as CandidateOptions
-from ._candidates import find_candidates as find_candidates
-from ._candidates import find_candidates_depth as find_candidates_depth
-from ._candidates import order_corners as order_corners
+from ..vision import Candidate as Candidate
+from ..vision import CandidateOptions as CandidateOptions
+from ..vision import LocateOptions as LocateOptions
+from ..vision import find_candidates as find_candidates
+from ..vision import find_candidates_depth as find_candidates_depth
+from ..vision import order_corners as order_corners
 from ._cost import COST_TERMS as COST_TERMS
 from ._cost import PickChoice as PickChoice
 from ._cost import WeightFit as WeightFit
@@ -41,7 +42,6 @@ from ._cost import pick_success_fn as pick_success_fn
 from ._cost import select_pick as select_pick
 from ._face import Face as Face
 from ._face import face_from_corners as face_from_corners
-from ._locate import LocateOptions as LocateOptions
 from ._locate import TopFace as TopFace
 from ._locate import locate_top_face as locate_top_face
 from ._locate import rect0_to_base as rect0_to_base

@@ -12,8 +12,9 @@ import math
 import cv2
 import numpy as np
 
-from ..base import LEVELS, check_weights_np, normalize_config
+from ..base import check_weights_np, normalize_config
 from ..errors import InputError
+from ..vision import atot_level_np, otsu_level_np
 
 _ISOTROPIC = 1e-9  # a blob whose second moments differ by less than this has no axis
 
@@ -35,20 +36,6 @@ def check_pair_np(left, right) -> None:
 
 
 # ---------------------------------------------------------------- segmentation
-def atot_level_np(img: np.ndarray) -> float:
-    """ATOT's ``tm = (1/256) sum_g ln(counts(g)) g`` (0 where counts(g) = 0), left to right."""
-    counts = np.bincount(img.reshape(-1), minlength=LEVELS).astype(np.float64)
-    with np.errstate(divide="ignore"):
-        logs = np.log(counts)
-    t = np.where(counts != 0, logs, 0.0) * np.arange(LEVELS, dtype=np.float64)
-    return float(np.cumsum(t)[-1] / LEVELS)
-
-
-def otsu_level_np(img: np.ndarray) -> float:
-    """Otsu's level: ``cv2.threshold(img, 0, 255, THRESH_BINARY + THRESH_OTSU)[0]``."""
-    return float(cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)[0])
-
-
 def threshold_np(left: np.ndarray, right: np.ndarray, *, method: str, combine: str) -> float:
     """The pair's threshold: ATOT or Otsu level of each image, min or max of the two."""
     f = atot_level_np if method == "atot" else otsu_level_np

@@ -1,9 +1,9 @@
 """Stereo: triangulation (midpoint, DLT, rectified f b / d), rectification, matching, planes.
 
 One item per call, jit / vmap safe, float64; frames and pixels as ``docs/conventions.md``.
-Paper 002's matching (``_match``: masked SIFT, its matching rules, JAX sub-pixel disparity,
-dense SGBM; OpenCV + numpy in, numpy out) and plane fits (``_plane``: SVD of [x y z 1],
-centred SVD, RANSAC + IRLS; JAX) build on them.
+Paper 002's matching (masked SIFT, its matching rules and dense SGBM from
+``binjax.vision``, OpenCV + numpy; the sub-pixel disparity in JAX) and plane fits
+(``_plane``: SVD of [x y z 1], centred SVD, RANSAC + IRLS; JAX) build on them.
 Degenerate cases (parallel rays, a point behind a camera, non-finite input) come back as
 data: ``status`` bit flags and ``ok``, with finite values, never a silent NaN (the rule is
 in ``binjax.stereo._triangulate``'s docstring; ``binjax.runtime.triangulate_midpoint`` follows
@@ -11,20 +11,20 @@ it too).
 """
 
 from .. import _jax  # noqa: F401
-from ._match import REFINE_EDGE as REFINE_EDGE
-from ._match import REFINE_FLAT as REFINE_FLAT
-from ._match import REFINE_OK as REFINE_OK
-from ._match import REFINE_OUTSIDE as REFINE_OUTSIDE
-from ._match import SCALE_RULES as SCALE_RULES
-from ._match import Keypoints as Keypoints
-from ._match import StereoMatches as StereoMatches
-from ._match import SubpixelDisparity as SubpixelDisparity
-from ._match import match_sgbm as match_sgbm
+from ..vision import REFINE_EDGE as REFINE_EDGE
+from ..vision import REFINE_FLAT as REFINE_FLAT
+from ..vision import REFINE_OK as REFINE_OK
+from ..vision import REFINE_OUTSIDE as REFINE_OUTSIDE
+from ..vision import SCALE_RULES as SCALE_RULES
+from ..vision import Keypoints as Keypoints
+from ..vision import StereoMatches as StereoMatches
+from ..vision import SubpixelDisparity as SubpixelDisparity
+from ..vision import match_sgbm as match_sgbm
+from ..vision import sift_keypoints as sift_keypoints
+from ..vision import unpack_octave as unpack_octave
 from ._match import match_sift as match_sift
 from ._match import refine_disparities as refine_disparities
 from ._match import refine_disparity as refine_disparity
-from ._match import sift_keypoints as sift_keypoints
-from ._match import unpack_octave as unpack_octave
 from ._plane import DEGENERATE_RTOL as DEGENERATE_RTOL
 from ._plane import PLANE_DEGENERATE as PLANE_DEGENERATE
 from ._plane import PLANE_FEW as PLANE_FEW

@@ -168,10 +168,11 @@ def _irls_weights(u, loss: str):
 
 
 def fit_plane_robust(
-    key: PRNGKeyArray,
+    key: PRNGKeyArray | None,
     p: Float[ArrayLike, "N 3"],
     *,
     weights: Float[ArrayLike, " N"] | None = None,
+    draws: Float[ArrayLike, "M 3"] | None = None,
     threshold_m: Float[ArrayLike, ""] = 0.002,
     n_hypotheses: int = 256,
     loss: str = "tukey",
@@ -184,7 +185,9 @@ def fit_plane_robust(
         fit = fit_plane_robust(jax.random.key(0), p_rect0, threshold_m=0.002)
         fits = jax.vmap(fit_plane_robust)(jax.random.split(key, B), P)
 
-    1. ``n_hypotheses`` (static) triples of points with weight > 0, drawn with ``key``; each
+    1. ``n_hypotheses`` (static) triples of points with weight > 0, drawn with ``key`` (or
+       chosen by ``draws``: triple j is the points at ``floor(draws[j] * n_valid)`` of the
+       valid points in index order, as the runtime's numpy twin chooses them); each
        non-collinear triple's plane is scored by ``sum w min(r^2, threshold_m^2)`` (MSAC).
     2. The best plane's inliers (``|r| < threshold_m``) seed a centred SVD fit.
     3. ``irls_iterations`` (static) reweighted centred fits with Huber (c = 1.345) or Tukey
@@ -192,9 +195,11 @@ def fit_plane_robust(
        the RANSAC inliers (at least 1e-9 m).
 
     Args:
-        key: JAX PRNG key.
+        key: JAX PRNG key (unused, may be None, when ``draws`` is given).
         p: (N, 3) points (m).
         weights: (N,) >= 0 prior weights; None: all 1.
+        draws: (M, 3) uniform [0, 1) numbers choosing the M triples instead of ``key``
+            (``binjax.vision.plane_draws``); ``n_hypotheses`` is then M.
         threshold_m: inlier distance (m) of RANSAC and of the returned ``inliers``.
         n_hypotheses: RANSAC triples (static).
         loss: ``"tukey"`` (redescending: gross outliers get weight 0) or ``"huber"`` (static).
@@ -211,7 +216,12 @@ def fit_plane_robust(
     valid = w > 0
     # uniform triples among the points with weight > 0 (those first in ``order``)
     order = jnp.argsort(~valid, stable=True)
-    u = jax.random.uniform(key, (int(n_hypotheses), 3))
+    if draws is None:
+        if key is None:
+            raise ValueError("fit_plane_robust needs a key or draws")
+        u = jax.random.uniform(key, (int(n_hypotheses), 3))
+    else:
+        u = jnp.asarray(draws, jnp.float64)
     n_valid = jnp.maximum(jnp.sum(valid), 1)
     idx = order[jnp.minimum((u * n_valid).astype(jnp.int32), n_valid - 1)]
     a, b, c3 = p[idx[:, 0]], p[idx[:, 1]], p[idx[:, 2]]

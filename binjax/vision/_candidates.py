@@ -33,15 +33,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
-import jax
 import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from ..segment import atot_level, otsu_from_counts
-
-_otsu_from_counts = jax.jit(otsu_from_counts)  # one compile: the histogram is always (256,)
-_atot_level = jax.jit(atot_level)  # one compile per image size
+from ._levels import atot_level_np, otsu_level_np
 
 
 @dataclass(frozen=True)
@@ -149,10 +145,10 @@ def order_corners(corners_px: np.ndarray) -> np.ndarray:
 def _levels(gray: np.ndarray, options: CandidateOptions) -> list[float]:
     base = []
     for lv in options.levels:
-        if lv == "otsu":  # == binjax.segment.otsu_level(gray), from numpy's histogram
-            base.append(float(_otsu_from_counts(np.bincount(gray.ravel(), minlength=256))))
-        elif lv == "atot":
-            base.append(float(_atot_level(gray)))
+        if lv == "otsu":  # == binjax.segment.otsu_level(gray) (OpenCV's THRESH_OTSU)
+            base.append(otsu_level_np(gray))
+        elif lv == "atot":  # == binjax.segment.atot_level(gray)
+            base.append(atot_level_np(gray))
         elif isinstance(lv, int | float) and not isinstance(lv, bool) and math.isfinite(lv):
             base.append(float(lv))
         else:
@@ -336,8 +332,8 @@ def find_candidates(
     re-thresholded at its own mid-level and its corners fitted to sub-pixel edge lines (the
     module docstring). Candidates of different thresholds that overlap by more than
     ``max_iou`` are merged greedily, keeping the more rectangular (then the larger, then the
-    lower threshold). numpy + OpenCV on the host (the Otsu and ATOT levels come from
-    ``binjax.segment``'s JAX functions, jitted once); not traceable, not batched.
+    lower threshold). numpy + OpenCV on the host (the Otsu and ATOT levels equal
+    ``binjax.segment``'s, tests/test_pick_candidates.py); not traceable, not batched.
 
     Args:
         gray: (H, W) uint8 gray image (the left image of the pair).

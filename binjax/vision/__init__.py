@@ -1,0 +1,83 @@
+"""Image steps on the host, numpy + OpenCV only (no JAX): shared by the JAX library and the
+deployable runtime, so the two run one implementation instead of two copies.
+
+- ``find_candidates`` / ``find_candidates_depth``: paper 002's near-rectangular candidate
+  regions (gray levels, morphology, contours, size and rectangularity) and binjax's
+  depth-layer fallback; ``atot_level_np`` / ``otsu_level_np``: the per-image levels.
+- ``sift_keypoints`` / ``match_sift`` / ``match_sgbm``: masked SIFT with paper 002's
+  matching rules (one-to-one, the scale step, ratio test, epipolar band) and dense SGBM in
+  a rectified pair; ``refine_disparities_np``: the numpy twin of
+  ``binjax.stereo.refine_disparity`` (the JAX sub-pixel step ``binjax.stereo.match_sift``
+  uses).
+- ``LocateOptions`` and the locator's host stage (``candidates_and_matches``,
+  ``match_regions``, ``plane_input``, ``plane_draws``) behind
+  ``binjax.pick.locate_top_face`` and the runtime's ``stereo_plane`` pipeline.
+
+Importing it never loads JAX (``tests/test_architecture.py``).
+"""
+
+from ._candidates import Candidate as Candidate
+from ._candidates import CandidateOptions as CandidateOptions
+from ._candidates import find_candidates as find_candidates
+from ._candidates import find_candidates_depth as find_candidates_depth
+from ._candidates import order_corners as order_corners
+from ._levels import atot_level_np as atot_level_np
+from ._levels import otsu_level_np as otsu_level_np
+from ._locate import N_HYPOTHESES as N_HYPOTHESES
+from ._locate import HostStage as HostStage
+from ._locate import LocateOptions as LocateOptions
+from ._locate import candidates_and_matches as candidates_and_matches
+from ._locate import check_locate_input as check_locate_input
+from ._locate import depth_candidates as depth_candidates
+from ._locate import match_pair as match_pair
+from ._locate import match_regions as match_regions
+from ._locate import plane_draws as plane_draws
+from ._locate import plane_input as plane_input
+from ._refine import FLAT_STD as FLAT_STD
+from ._refine import REFINE_EDGE as REFINE_EDGE
+from ._refine import REFINE_FLAT as REFINE_FLAT
+from ._refine import REFINE_OK as REFINE_OK
+from ._refine import REFINE_OUTSIDE as REFINE_OUTSIDE
+from ._refine import SubpixelDisparity as SubpixelDisparity
+from ._refine import refine_disparities_np as refine_disparities_np
+from ._sift import SCALE_RULES as SCALE_RULES
+from ._sift import Keypoints as Keypoints
+from ._sift import StereoMatches as StereoMatches
+from ._sift import match_sgbm as match_sgbm
+from ._sift import match_sift as match_sift
+from ._sift import sift_keypoints as sift_keypoints
+from ._sift import unpack_octave as unpack_octave
+
+__all__ = [
+    "Candidate",
+    "CandidateOptions",
+    "find_candidates",
+    "find_candidates_depth",
+    "order_corners",
+    "atot_level_np",
+    "otsu_level_np",
+    "N_HYPOTHESES",
+    "HostStage",
+    "LocateOptions",
+    "candidates_and_matches",
+    "check_locate_input",
+    "depth_candidates",
+    "match_pair",
+    "match_regions",
+    "plane_draws",
+    "plane_input",
+    "FLAT_STD",
+    "REFINE_EDGE",
+    "REFINE_FLAT",
+    "REFINE_OK",
+    "REFINE_OUTSIDE",
+    "SubpixelDisparity",
+    "refine_disparities_np",
+    "SCALE_RULES",
+    "Keypoints",
+    "StereoMatches",
+    "match_sgbm",
+    "match_sift",
+    "sift_keypoints",
+    "unpack_octave",
+]
