@@ -9,7 +9,11 @@
     picker alone (no wire), and the JAX pipeline's warm latency where one exists for the
     bundle's kind (``hema``: ``binjax.depth.hema_locate`` + ``binjax.export.reference_pick``;
     ``blob_stereo`` has none). The ``hema`` bundle uses random MLP weights (the timing does
-    not depend on them). Targets: p50 <= 10 ms, p99 <= 20 ms.
+    not depend on them). Targets: p50 <= 10 ms, p99 <= 20 ms. The ``stereo_plane`` kind
+    (paper 002's stereo top-face locator, numpy + OpenCV) runs on a rendered 10-object bin of
+    paper 002's world (the true rig), beside the JAX pipeline (``cv2.remap`` +
+    ``binjax.pick.locate_top_face``), ``--plane-picks`` times; targets p50 <= 30 ms,
+    p99 <= 60 ms.
 (b) Soak: ``--soak`` picks from a trivial in-memory source over one loopback connection;
     every pick acknowledged, ids unique, nothing lost (the service's count equals the
     client's).
@@ -100,10 +104,48 @@ def _run(source, n, *, timed: bool):
     return np.asarray(lat), ids, acked, srv
 
 
+def _stereo_plane_case():
+    """A stereo_plane bundle spec, a rendered pair and the JAX pipeline on it."""
+    import cv2
+    import jax
+
+    from binjax.experiments._hema_export import safety_envelope
+    from binjax.experiments.dualarm import Cell, render
+    from binjax.experiments.dualarm._export import MAP_NAMES, MAX_TILT_RAD, pipeline_config
+    from binjax.pick import LocateOptions, locate_top_face
+    from binjax.stereo import rectification_maps, rectify
+    from binjax.synth import bin_002, dualarm_pile, rig
+
+    r = rig("dualarm")
+    cams = list(r.cameras)
+    rect = rectify(cams[0], cams[1])
+    maps = tuple(tuple(np.asarray(a, np.float32) for a in m)
+                 for m in rectification_maps(cams[0], cams[1], rect))  # fmt: skip
+    cell = Cell(r, cams, rect, maps, np.asarray(r.T_mount_cam0, np.float64), {})
+    opt = LocateOptions(depth_range_m=(0.70, 0.90))
+    frame = render(jax.random.key(20), dualarm_pile(jax.random.key(10), n_objects=10), cell,
+                   light="ring_polarised")  # fmt: skip
+    left, right = (np.asarray(frame.images[c], np.uint8) for c in (0, 1))
+    spec = dict(
+        cameras=cams, mount="base", transforms={"T_base_cam0": cell.T_base_cam0},
+        pipeline={"kind": "stereo_plane", "config": pipeline_config(cell, opt)},
+        safety=safety_envelope(bin_002(), max_tilt_rad=MAX_TILT_RAD),
+        weights=dict(zip(MAP_NAMES, (a for m in maps for a in m), strict=True)),
+    )  # fmt: skip
+
+    def jax_fn():
+        lr = [cv2.remap(im, *maps[c], cv2.INTER_LINEAR) for c, im in enumerate((left, right))]
+        return locate_top_face(*lr, rect, cell.T_base_cam0, options=opt)
+
+    return spec, left, right, jax_fn
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--picks", type=int, default=1000)
     ap.add_argument("--soak", type=int, default=10000)
+    ap.add_argument("--plane-picks", type=int, default=100)
+    ap.add_argument("--kinds", nargs="+", default=["blob_stereo", "hema", "stereo_plane"])
     args = ap.parse_args()
 
     import tempfile
@@ -121,9 +163,13 @@ def main() -> None:
     print(f"(a) latency, 640x480 pair in memory -> PICK read by the client, {args.picks} picks")
     print("| kind | path | p50 ms | p99 ms | max ms |")
     print("|---|---|---|---|---|")
-    for kind in ("blob_stereo", "hema"):
-        left, right = pairs[kind]
-        weights, config, jax_fn = None, {}, None
+    for kind in args.kinds:
+        n_picks = args.plane_picks if kind == "stereo_plane" else args.picks
+        weights, config, jax_fn, spec = None, {}, None, None
+        if kind == "stereo_plane":
+            spec, left, right, jax_fn = _stereo_plane_case()
+        else:
+            left, right = pairs[kind]
         if kind == "hema":
             import jax
 
@@ -139,18 +185,16 @@ def main() -> None:
                 loc = hema_locate(left, right, config=config, weights=weights)
                 return reference_pick(loc, setup["cameras"][0], setup["T_base_cam0"])
 
+        spec = spec or dict(
+            cameras=setup["cameras"],
+            mount="flange",
+            transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
+            pipeline={"kind": kind, "config": config},
+            safety=setup["safety"],
+            weights=weights,
+        )
         with tempfile.TemporaryDirectory() as tmp:
-            b = read_bundle(
-                write_bundle(
-                    f"{tmp}/b.zip",
-                    cameras=setup["cameras"],
-                    mount="flange",
-                    transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
-                    pipeline={"kind": kind, "config": config},
-                    safety=setup["safety"],
-                    weights=weights,
-                )
-            )
+            b = read_bundle(write_bundle(f"{tmp}/b.zip", **spec))
         picker = Picker(b)
         first = picker.pick(left, right, capture_time=time.time())
         if not first["ok"]:
@@ -158,31 +202,34 @@ def main() -> None:
         for _ in range(20):  # warm
             picker.pick(left, right, capture_time=time.time())
         alone = []
-        for _ in range(args.picks):
+        for _ in range(n_picks):
             t0 = time.perf_counter()
             picker.pick(left, right, capture_time=time.time())
             alone.append(time.perf_counter() - t0)
         alone = np.asarray(alone)
-        lat, _, _, _ = _run(_PairSource(picker, left, right), args.picks, timed=True)
+        lat, _, _, _ = _run(_PairSource(picker, left, right), n_picks, timed=True)
         rows = [("runtime picker + link (loopback)", lat), ("runtime picker alone", alone)]
         if jax_fn is not None:
             for _ in range(5):
                 jax_fn()
             jt = []
-            for _ in range(min(args.picks, 300)):
+            for _ in range(min(n_picks, 300)):
                 t0 = time.perf_counter()
                 jax_fn()
                 jt.append(time.perf_counter() - t0)
-            rows.append(("JAX pipeline alone (warm, hema_locate + reference_pick)", np.asarray(jt)))
+            what = "remap + locate_top_face" if spec["pipeline"]["kind"] == "stereo_plane" \
+                else "hema_locate + reference_pick"  # fmt: skip
+            rows.append((f"JAX pipeline alone (warm, {what})", np.asarray(jt)))
         for name, x in rows:
             print(
                 f"| {kind} | {name} | {pct(x, 50):.2f} | {pct(x, 99):.2f} | {1e3 * x.max():.2f} |"
             )
         if jax_fn is None:
             print(f"| {kind} | JAX pipeline | n/a (no JAX twin) | | |")
+        t50, t99 = (30, 60) if kind == "stereo_plane" else (10, 20)
         print(
-            f"|  {kind} | targets: p50 <= 10 ms {pct(lat, 50) <= 10}, p99 <= 20 ms"
-            f" {pct(lat, 99) <= 20} | | | |"
+            f"|  {kind} | targets: p50 <= {t50} ms {pct(lat, 50) <= t50}, p99 <= {t99} ms"
+            f" {pct(lat, 99) <= t99} | | | |"
         )
 
     t0 = time.perf_counter()

@@ -146,3 +146,52 @@ def test_bad_config_is_one_error_before_any_work():
     bad = dataclasses.replace(dualarm.QUICK, n_runs=0, per_run=50, scale_rules=("step",))
     with pytest.raises(InputError, match="n_runs.*per_run.*scale_rules"):
         dualarm.run(bad, key=jax.random.key(0))
+
+
+@pytest.mark.slow
+def test_run_directory_exports_a_stereo_plane_bundle_that_serves_robot_sim(quick, tmp_path, capsys):
+    """reproduce -> ``binjax export`` -> ``binjax serve`` -> ``binjax robot-sim`` on the run's
+    rendered frames: the bundle self-tests on its golden pair (the JAX locator's pick within
+    1e-6), every frame is handled once, and the simulator's verdicts are
+    ``binjax.base.check_pick`` (``judge_suction`` for tilted picks) on the picks sent."""
+    import re
+    import subprocess
+    import sys
+
+    from binjax.base import check_pick
+    from binjax.cli import main
+    from binjax.runtime import Picker, load_truth, pose_from_wire, read_bundle
+
+    write_report(tmp_path / "rep", [quick])
+    run_dir, bundle = tmp_path / "rep" / "dualarm", tmp_path / "bundle.zip"
+    assert main(["export", "--from", str(run_dir), "--out", str(bundle)]) == 0
+    b = read_bundle(bundle)
+    assert b.kind == "stereo_plane" and b.safety["max_tilt_rad"] > 0
+    st = Picker(b).self_test()
+    assert st["ok"] and st["max_rel_err"] <= 1e-6, st
+    frames = run_dir / "frames"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "binjax.cli", "serve", "--bundle", str(bundle), "--port", "0",
+         "--images", str(frames), "--replay"],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        line = proc.stderr.readline()
+        m = re.search(r"listening on ([\d.]+):(\d+)", line)
+        assert m, line
+        capsys.readouterr()
+        log = tmp_path / "sim.json"
+        rc = main(["robot-sim", "--connect", f"{m[1]}:{m[2]}", "--bin-from", str(frames),
+                   "--idle", "2", "--log", str(log)])  # fmt: skip
+        assert rc == 0, capsys.readouterr()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    res = json.loads(log.read_text())
+    truth = load_truth(frames)
+    handled = [p["frame"] for p in res["picks"]] + [n["frame"] for n in res["no_picks"]]
+    assert sorted(handled) == sorted(truth) and res["anomalies"] == []
+    assert len(res["picks"]) >= 2
+    for p in res["picks"]:
+        ok, _ = check_pick(truth[p["frame"]], pose_from_wire(p["pose"], "mm_zyz_deg"))
+        assert p["outcome"] == ("picked" if ok else "missed")

@@ -198,7 +198,9 @@ def judge_suction(
 
 
 def check_pick(objects: list[dict], T_base_tool: np.ndarray) -> tuple[bool, dict]:
-    """Apply ``judge_pick`` (18 mm cup, 2 mm) to one pick against a frame's objects.
+    """Judge one pick against a frame's objects: ``judge_pick`` (18 mm cup, 2 mm) for a
+    vertical pick (tool z within 1e-6 rad of straight down), ``judge_suction`` (the same cup,
+    any approach, 30 deg tilt allowance) for a tilted one.
 
     Args:
         objects: dicts with ``T_base_obj`` ((4, 4), m, box centre) and ``size_m`` ((3,), m);
@@ -213,7 +215,11 @@ def check_pick(objects: list[dict], T_base_tool: np.ndarray) -> tuple[bool, dict
         return False, {"object": None, "z_err_m": None, "outcome": "off_face"}
     T = np.stack([np.asarray(o["T_base_obj"], float) for o in objects])
     size = np.stack([np.asarray(o["size_m"], float) for o in objects])
-    outcome, k, dz = judge_pick(T, size, np.asarray(T_base_tool, float)[:3, 3])
+    Tt = np.asarray(T_base_tool, float)
+    if Tt[2, 2] <= -math.cos(1e-6):
+        outcome, k, dz = judge_pick(T, size, Tt[:3, 3])
+    else:
+        outcome, k, dz, _ = judge_suction(T, size, Tt)
     obj = None if k < 0 else objects[k].get("id", k)
     z = None if math.isnan(dz) else dz
     return outcome == "picked", {"object": obj, "z_err_m": z, "outcome": outcome}

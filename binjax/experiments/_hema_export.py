@@ -33,9 +33,17 @@ def pipeline_config(cfg, net) -> dict:
     }
 
 
-def safety_envelope(*, approach_height_m: float = APPROACH_HEIGHT_M) -> dict:
-    """The bin's inner box in the base frame (m): a pick must lie inside it."""
-    b = bin_000()
+def safety_envelope(
+    bin=None, *, approach_height_m: float = APPROACH_HEIGHT_M, max_tilt_rad: float | None = None
+) -> dict:
+    """The bin's inner box in the base frame (m): a pick must lie inside it.
+
+    Args:
+        bin: the ``binjax.synth`` bin (default ``bin_000()``, the Hema papers').
+        approach_height_m: the approach distance the runtime checks (m).
+        max_tilt_rad: the tool tilt allowed (rad); None: vertical picks only.
+    """
+    b = bin_000() if bin is None else bin
     c = np.asarray(b.T)[:3, 3]
     half = np.array([b.inner_m[0] / 2, b.inner_m[1] / 2, 0.0])
     lo, hi = c - half, c + half + np.array([0.0, 0.0, b.inner_m[2]])
@@ -45,10 +53,11 @@ def safety_envelope(*, approach_height_m: float = APPROACH_HEIGHT_M) -> dict:
         "box_max_m": hi.tolist(),
         "approach_height_m": approach_height_m,
         "max_age_s": MAX_AGE_S,
-    }
+    } | ({} if max_tilt_rad is None else {"max_tilt_rad": float(max_tilt_rad)})
 
 
-def _png(img: np.ndarray) -> bytes:
+def png_bytes(img: np.ndarray) -> bytes:
+    """A uint8 image as PNG bytes."""
     ok, buf = cv2.imencode(".png", np.asarray(img, np.uint8))
     assert ok
     return buf.tobytes()
@@ -99,8 +108,8 @@ def run_files(key, world, net, cfg) -> dict:
     files |= {
         "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
         "weights.npz": write_npz,
-        "golden-left.png": lambda path: path.write_bytes(_png(left)),
-        "golden-right.png": lambda path: path.write_bytes(_png(right)),
+        "golden-left.png": lambda path: path.write_bytes(png_bytes(left)),
+        "golden-right.png": lambda path: path.write_bytes(png_bytes(right)),
         "golden-locate.json": lambda path: path.write_text(json.dumps(locate, indent=1) + "\n"),
     }
     return files

@@ -63,12 +63,17 @@ def reference_pick(locate: dict, camera, T_base_cam0: np.ndarray) -> dict:
 
     Returns:
         dict ``{"T_base_tool": (4, 4) list or None, "p_base_m": (3,) list or None}``: tool z
-        down (base -z), tool x along the blob's major axis, yaw in (-pi/2, pi/2].
+        down (base -z), tool x along the blob's major axis, yaw in (-pi/2, pi/2]; or the
+        pose the JAX pipeline located itself (``locate["T_base_tool"]``, e.g.
+        ``binjax.pick.locate_top_face``'s for the ``stereo_plane`` kind).
     """
     import jax.numpy as jnp
 
     if not locate.get("found"):
         return {"T_base_tool": None, "p_base_m": None}
+    if locate.get("T_base_tool") is not None:
+        T = np.asarray(locate["T_base_tool"], np.float64).reshape(4, 4)
+        return {"T_base_tool": T.tolist(), "p_base_m": T[:3, 3].tolist()}
     q = np.asarray(locate["centroid_px"], dtype=np.float64)
     z = float(locate["z_m"])
     a = float(locate.get("angle_rad") or 0.0)

@@ -180,6 +180,8 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
     c.number(s, "approach_height_m", "safety.approach_height_m", lo=0.0)
     if c.number(s, "max_age_s", "safety.max_age_s", lo=0.0) <= 0:
         c.fail("safety.max_age_s", "a number > 0", s["max_age_s"])
+    if "max_tilt_rad" in s and c.number(s, "max_tilt_rad", "safety.max_tilt_rad", lo=0.0) > 1.0:
+        c.fail("safety.max_tilt_rad", "a tilt in [0, 1] rad (at most 57 deg)", s["max_tilt_rad"])
     g = c.get(manifest, "golden", "golden", dict, "an object or null", optional=True)
     if g is not None:
         for k in ("left", "right", "expected"):

@@ -13,25 +13,36 @@ from ._pipelines import get_pipeline
 
 
 def check_envelope(
-    T_base_tool: np.ndarray, box_min_m, box_max_m, *, approach_height_m: float
+    T_base_tool: np.ndarray,
+    box_min_m,
+    box_max_m,
+    *,
+    approach_height_m: float,
+    max_tilt_rad: float = 0.0,
 ) -> str | None:
     """Why a pick pose may not be sent (None when it may).
 
-    The envelope is the bin's box in the base frame; the approach point, ``approach_height_m``
-    above the pick along base +z, must lie in the box raised by that height; the tool z axis
-    must point down (within 1e-6 rad).
+    The envelope is the bin's box in the base frame. The pick point must lie in the box; the
+    approach point, ``approach_height_m`` back from the pick along the tool's -z (straight up
+    for a vertical pick), must lie in the box raised by that height; the tool z axis must
+    point down into the bin within ``max_tilt_rad`` of base -z (+1e-6 rad).
 
     Args:
         T_base_tool: (4, 4) float64 pose (m).
         box_min_m, box_max_m: (3,) float64 box corners, base frame (m).
         approach_height_m: m.
+        max_tilt_rad: the largest tilt of the tool axis from vertical (rad; the bundle's
+            ``safety.max_tilt_rad``, default 0: vertical picks only).
 
     Returns:
         None, or a reason string starting with ``nan`` / ``outside_envelope`` / ``tilted``.
     """
     T = np.asarray(T_base_tool, dtype=np.float64)
-    if not np.all(np.isfinite(T)):
-        return "nan: the pose has NaN or infinite entries"
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return "nan: the pose has NaN or infinite entries (or is not 4 x 4)"
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or abs(np.linalg.det(R) - 1.0) > 1e-9:
+        return "nan: the pose's rotation is not orthonormal"
     p = T[:3, 3]
     lo, hi = np.asarray(box_min_m), np.asarray(box_max_m)
     for i, ax in enumerate("xyz"):
@@ -40,11 +51,20 @@ def check_envelope(
                 f"outside_envelope: {ax} = {1000 * p[i]:.1f} mm is outside"
                 f" [{1000 * lo[i]:.1f}, {1000 * hi[i]:.1f}] mm (base frame)"
             )
-    z_app = p[2] + approach_height_m
-    if z_app > hi[2] + approach_height_m + 1e-12:
-        return f"outside_envelope: approach z = {1000 * z_app:.1f} mm is above the envelope"
-    if T[2, 2] > -math.cos(1e-6):
-        return "tilted: the tool z axis does not point down into the bin"
+    tilt = math.acos(min(max(-T[2, 2], -1.0), 1.0))
+    if tilt > max_tilt_rad + 1e-6:
+        return (
+            f"tilted: the tool z axis is {math.degrees(tilt):.1f} deg from straight down;"
+            f" the bundle allows {math.degrees(max_tilt_rad):.1f} deg (safety.max_tilt_rad)"
+        )
+    app = p - approach_height_m * T[:3, 2]
+    hi_app = hi + np.array([0.0, 0.0, approach_height_m])
+    for i, ax in enumerate("xyz"):
+        if not lo[i] - 1e-12 <= app[i] <= hi_app[i] + 1e-12:
+            return (
+                f"outside_envelope: the approach point's {ax} = {1000 * app[i]:.1f} mm is"
+                f" outside [{1000 * lo[i]:.1f}, {1000 * hi_app[i]:.1f}] mm"
+            )
     return None
 
 
@@ -71,7 +91,9 @@ class Picker:
         self.T_base_cam0 = bundle.transforms["T_base_cam0"]
 
     def pick_from_location(self, loc: dict) -> dict:
-        """Pose from a pipeline result (centroid px + depth z) without the age check.
+        """Pose from a pipeline result without the age check: the pipeline's own
+        ``T_base_tool`` when it gives one (a located face), else the vertical pick at
+        ``centroid_px`` and depth ``z_m``.
 
         Args:
             loc: the pipeline's result dict.
@@ -84,6 +106,8 @@ class Picker:
         if not loc.get("found"):
             out["reason"] = f"not_found: {loc.get('reason') or 'no object'}"
             return out
+        if loc.get("T_base_tool") is not None:
+            return self._checked(out, loc["T_base_tool"])
         q, z = loc.get("centroid_px"), loc.get("z_m")
         try:
             q = np.asarray(q, dtype=np.float64).reshape(2)
@@ -103,15 +127,25 @@ class Picker:
         axis = Pb[2] - Pb[1]
         yaw = math.atan2(axis[1], axis[0])
         yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2  # the blob axis has no direction
-        T = tool_pose(Pb[0], yaw)
-        out.update(T_base_tool=T.tolist(), p_base_m=Pb[0].tolist(), yaw_rad=yaw)
+        return self._checked(out, tool_pose(Pb[0], yaw), yaw)
+
+    def _checked(self, out: dict, T, yaw: float | None = None) -> dict:
+        try:
+            T = np.asarray(T, dtype=np.float64).reshape(4, 4)
+        except (TypeError, ValueError):
+            out["reason"] = "nan: the pipeline returned a pose that is not 4 x 4"
+            return out
         s = self.bundle.safety
         why = check_envelope(
             T,
             self.bundle.box_min_m,
             self.bundle.box_max_m,
             approach_height_m=float(s["approach_height_m"]),
+            max_tilt_rad=float(s.get("max_tilt_rad", 0.0)),
         )
+        if why is None or not why.startswith("nan"):
+            yaw = math.atan2(T[1, 0], T[0, 0]) if yaw is None else yaw
+            out.update(T_base_tool=T.tolist(), p_base_m=T[:3, 3].tolist(), yaw_rad=yaw)
         out["ok"], out["reason"] = why is None, why
         return out
 
@@ -143,6 +177,7 @@ class Picker:
             config=self.bundle.config,
             weights=self.bundle.weights,
             cameras=self.bundle.cameras,
+            transforms=self.bundle.transforms,
         )
         out = self.pick_from_location(loc)
         now = time.time() if now is None else now
@@ -175,6 +210,7 @@ class Picker:
             config=self.bundle.config,
             weights=self.bundle.weights,
             cameras=self.bundle.cameras,
+            transforms=self.bundle.transforms,
         )
         got = self.pick_from_location(loc)
         want = g["expected"].get("T_base_tool")

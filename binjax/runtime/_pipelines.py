@@ -1,14 +1,19 @@
 """Pipeline kinds of the runtime, keyed by the manifest's ``pipeline.kind``.
 
-Every kind is a function ``locate(left, right, *, config, weights, cameras) -> dict`` with
-uint8 (H, W) gray images and the result keys of the Hema interface: ``found``, ``reason``,
-``centroid_px`` ([x, y], full-size left image px), ``z_m`` (camera-0 depth of the object's top
-face, m), ``blob_area_px``, ``n_blobs``, ``angle_rad`` (blob major axis in the image) and
-optionally ``objects_remaining``. A new kind (e.g. 002/003's stereo triangulation) is a new
-entry here; the bundle format does not change.
+Every kind is a function ``locate(left, right, *, config, weights, cameras, transforms) ->
+dict`` with uint8 (H, W) gray images (``transforms``: the bundle's, name -> (4, 4) m) and the
+result keys of the Hema interface: ``found``, ``reason``, ``centroid_px`` ([x, y], full-size
+left image px), ``z_m`` (camera-0 depth of the object's top face, m), ``blob_area_px``,
+``n_blobs``, ``angle_rad`` (blob major axis in the image) and optionally
+``objects_remaining``. A kind that locates a whole pose (a tilted face) returns it as
+``T_base_tool`` ((4, 4) list, base frame, m, tool z into the face); the Picker then sends
+that pose (after the envelope and tilt checks) instead of building a vertical one from
+``centroid_px`` and ``z_m``. A new kind is a new entry here; the bundle format does not change.
 
 Kinds:
 - ``hema``: ``binjax.runtime._hema_np.hema_locate_np`` (Hema et al., 000 / 001).
+- ``stereo_plane``: ``binjax.runtime._stereo_plane.stereo_plane_locate``, paper 002's stereo
+  top-face locator (binjax's picker; the twin of ``binjax.pick.locate_top_face``).
 - ``blob_stereo``: Otsu (or a fixed threshold) on both images, the largest blob in each,
   its centroid triangulated through the rig (midpoint of the two rays). Config:
   ``{"threshold": "otsu" | 0..255, "min_area_px": int}``.
@@ -23,7 +28,7 @@ from ..errors import InputError
 from ._camera_np import CameraNP, unproject_to_depth_np
 
 
-def _hema(left, right, *, config, weights, cameras):
+def _hema(left, right, *, config, weights, cameras, transforms=None):
     from ._hema_np import hema_locate_np
 
     return hema_locate_np(left, right, config=config, weights=weights)
@@ -140,7 +145,7 @@ def triangulate_midpoint(
 _WHY = {STATUS_PARALLEL: "rays parallel", STATUS_BEHIND: "point behind a camera"}
 
 
-def _blob_stereo(left, right, *, config, weights, cameras):
+def _blob_stereo(left, right, *, config, weights, cameras, transforms=None):
     thr = config.get("threshold", "otsu")
     min_area = int(config.get("min_area_px", 20))
     if len(cameras) < 2:
@@ -185,11 +190,20 @@ def _blob_stereo(left, right, *, config, weights, cameras):
     }
 
 
-PIPELINES = {"hema": _hema, "blob_stereo": _blob_stereo}
+def _stereo_plane(left, right, *, config, weights, cameras, transforms=None):
+    from ._stereo_plane import stereo_plane_locate
+
+    return stereo_plane_locate(
+        left, right, config=config, weights=weights, cameras=cameras, transforms=transforms
+    )
+
+
+PIPELINES = {"hema": _hema, "blob_stereo": _blob_stereo, "stereo_plane": _stereo_plane}
 
 
 def register_pipeline(kind: str, locate) -> None:
-    """Add (or replace) a pipeline kind: ``locate(left, right, *, config, weights, cameras)``.
+    """Add (or replace) a pipeline kind: ``locate(left, right, *, config, weights, cameras,
+    transforms)``.
 
     Args:
         kind: the manifest's ``pipeline.kind`` it serves.

@@ -66,6 +66,7 @@ from ._cell import calibrate_cell as calibrate_cell
 from ._cell import judge as judge
 from ._cell import locate as locate
 from ._cell import render as render
+from ._export import run_files
 from ._report import (
     check_claims,
     frame_figure,
@@ -126,6 +127,7 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
     binjax_opt = dataclasses.replace(fitted, depth_fallback=True)
     bins_binjax = pick_loop(k_pick, cell, cfg, binjax_opt, desc="dualarm pick loop (binjax)")
     ex = example_frame(k_pick, cell, cfg, fitted)
+    run_dir = run_files(jax.random.fold_in(k_pick, 1), cell, cfg, binjax_opt)
     wall = time.perf_counter() - t0
     st = statistics(cfg, tables, weights, bins, bins_binjax)
     claim_res = check_claims(claims, cfg, cell, st)
@@ -138,6 +140,7 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
             "pick_loop": pick_figure(cfg, st),
         },
         files={"locate.rrd": lambda path: write_recording(path, cell, ex)},
+        run_files=run_dir,
         results={
             "config": {
                 k: (list(v) if isinstance(v, tuple) else v)
