@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from binjax.export import write_bundle
-from binjax.export._demo import demo_setup, draw_pair
+from binjax.export._demo import blank_golden, demo_setup, draw_pair
 from binjax.runtime import Picker, PickServer, PickService, read_bundle
 
 
@@ -131,6 +131,7 @@ def _stereo_plane_case():
         pipeline={"kind": "stereo_plane", "config": pipeline_config(cell, opt)},
         safety=safety_envelope(bin_002(), max_tilt_rad=MAX_TILT_RAD),
         weights=dict(zip(MAP_NAMES, (a for m in maps for a in m), strict=True)),
+        golden=blank_golden(cams[0]),
     )  # fmt: skip
 
     def jax_fn():
@@ -192,6 +193,7 @@ def main() -> None:
             pipeline={"kind": kind, "config": config},
             safety=setup["safety"],
             weights=weights,
+            golden=blank_golden(setup["cameras"][0]),
         )
         with tempfile.TemporaryDirectory() as tmp:
             b = read_bundle(write_bundle(f"{tmp}/b.zip", **spec))

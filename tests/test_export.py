@@ -13,7 +13,7 @@ from binjax.cli import main as _main
 from binjax.export import export_from_run, write_bundle
 from binjax.export._demo import demo_setup
 from binjax.io import write_cameramodel
-from binjax.runtime import BundleError, read_bundle, sha256_hex
+from binjax.runtime import BundleError, read_bundle, sha256_hex, sign_manifest
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +30,8 @@ def _write(out, setup, **kw):
         safety=setup["safety"],
         weights={"W1": np.arange(55.0).reshape(5, 11), "W2": np.ones((1, 6))},
         golden={
-            "left": np.full((48, 64), 7, np.uint8),
-            "right": np.zeros((48, 64), np.uint8),
+            "left": np.full((480, 640), 7, np.uint8),
+            "right": np.zeros((480, 640), np.uint8),
             "expected": {"T_base_tool": None},
         },
     )
@@ -52,9 +52,9 @@ def test_round_trip(tmp_path, setup, name):
     T10[:3, :3] = cv2.Rodrigues(np.asarray(setup["cameras"][1].rt_cam_ref)[:3])[0]
     T10[:3, 3] = np.asarray(setup["cameras"][1].rt_cam_ref)[3:]
     np.testing.assert_allclose(b.transforms["T_cam1_cam0"], T10, atol=1e-15)
-    assert b.golden["left"].shape == (48, 64) and b.golden["left"][0, 0] == 7
+    assert b.golden["left"].shape == (480, 640) and b.golden["left"][0, 0] == 7
     m = b.manifest
-    assert m["schema_version"] == "1.0.0" and m["units"]["length"] == "m"
+    assert m["schema_version"] == "2.0.0" and m["units"]["length"] == "m"
     assert {"T_base_cam0", "T_flange_cam0", "T_cam1_cam0"} <= set(m["transforms"])
 
 
@@ -76,14 +76,18 @@ def _files(out):
 def test_every_changed_byte_is_refused(tmp_path, setup):
     src = _write(tmp_path / "src", setup)
     for name in _files(src):
-        if name == "manifest.json":
-            continue
         d = tmp_path / ("t-" + name.replace("/", "_"))
         shutil.copytree(src, d)
         data = bytearray((d / name).read_bytes())
         data[len(data) // 2] ^= 0x01
         (d / name).write_bytes(bytes(data))
-        with pytest.raises(BundleError, match=f"'{name}' does not match its sha256"):
+        want = {
+            "manifest.json": "not valid JSON|does not match its manifest.sig",
+            "manifest.sig": "not a binjax signature|does not match its manifest.sig",
+        }
+        with pytest.raises(
+            BundleError, match=want.get(name, f"'{name}' does not match its sha256")
+        ):
             read_bundle(d)
 
 
@@ -106,22 +110,29 @@ def test_missing_and_unlisted_files(tmp_path, setup):
         read_bundle(tmp_path / "nope")
 
 
-def _edit_manifest(tmp_path, src, name, edit):
+def _edit_manifest(tmp_path, src, name, edit, *, sign=True):
+    """Copy a bundle, edit its manifest and (``sign``) re-sign it as an exporter would."""
     d = tmp_path / name
     shutil.copytree(src, d)
     m = json.loads((d / "manifest.json").read_text())
     edit(m)
     (d / "manifest.json").write_text(json.dumps(m))
+    if sign:
+        (d / "manifest.sig").write_text(json.dumps(sign_manifest(m)))
     return d
 
 
 def test_versions(tmp_path, setup):
     src = _write(tmp_path / "src", setup)
-    d = _edit_manifest(tmp_path, src, "v2", lambda m: m.update(schema_version="2.0.0"))
-    with pytest.raises(BundleError, match=r"2\.0\.0 is a newer major.*\(1\.0\.0\)"):
+    d = _edit_manifest(tmp_path, src, "v3", lambda m: m.update(schema_version="3.0.0"))
+    with pytest.raises(BundleError, match=r"3\.0\.0 is a newer major.*\(2\.0\.0\)"):
         read_bundle(d)
-    d = _edit_manifest(tmp_path, src, "v13", lambda m: m.update(schema_version="1.3.0"))
-    assert read_bundle(d).manifest["schema_version"] == "1.3.0"  # a newer minor still reads
+    # schema 1 had no manifest signature and an optional golden pair: refused, re-export
+    d = _edit_manifest(tmp_path, src, "v1", lambda m: m.update(schema_version="1.0.0"))
+    with pytest.raises(BundleError, match=r"1\.0\.0 is an? older major"):
+        read_bundle(d)
+    d = _edit_manifest(tmp_path, src, "v23", lambda m: m.update(schema_version="2.3.0"))
+    assert read_bundle(d).manifest["schema_version"] == "2.3.0"  # a newer minor still reads
     d = _edit_manifest(tmp_path, src, "vbad", lambda m: m.update(schema_version=1))
     with pytest.raises(BundleError, match="'schema_version' must be a semver"):
         read_bundle(d)
@@ -165,6 +176,7 @@ def test_no_pickle_and_no_code(tmp_path, setup):
     m = json.loads((d / "manifest.json").read_text())
     m["files"]["weights.npz"] = sha256_hex(b.getvalue())
     (d / "manifest.json").write_text(json.dumps(m))
+    (d / "manifest.sig").write_text(json.dumps(sign_manifest(m)))  # as an exporter would
     with pytest.raises(BundleError, match="plain-array"):
         read_bundle(d)
     # a .cameramodel holding code: parsed as a literal, refused, never run
@@ -176,6 +188,7 @@ def test_no_pickle_and_no_code(tmp_path, setup):
     m = json.loads((d / "manifest.json").read_text())
     m["files"]["cameras/cam0.cameramodel"] = sha256_hex(code)
     (d / "manifest.json").write_text(json.dumps(m))
+    (d / "manifest.sig").write_text(json.dumps(sign_manifest(m)))
     with pytest.raises(BundleError, match="cam0.cameramodel is not an mrcal"):
         read_bundle(d)
     assert not marker.exists()
@@ -188,6 +201,7 @@ def test_zip_with_path_traversal_is_refused(tmp_path, setup):
     m = json.loads(members["manifest.json"])
     m["files"]["../escape.txt"] = sha256_hex(b"x")
     members["manifest.json"] = json.dumps(m).encode()
+    members["manifest.sig"] = json.dumps(sign_manifest(m)).encode()
     members["../escape.txt"] = b"x"
     bad = tmp_path / "bad.zip"
     with zipfile.ZipFile(bad, "w") as z:
@@ -207,6 +221,16 @@ def test_write_refuses_bad_input_before_writing(tmp_path, setup):
     _write(tmp_path / "z", setup)
     with pytest.raises(Exception, match="exists"):
         _write(tmp_path / "z", setup)
+
+
+def _golden_files(tmp_path, setup) -> list[str]:
+    from binjax.export._demo import draw_pair
+
+    p = np.asarray(setup["T_base_cam0"][:3, 3]) + [0.01, 0.0, -0.42]
+    names = [str(tmp_path / "golden-left.png"), str(tmp_path / "golden-right.png")]
+    for name, img in zip(names, draw_pair(setup, p), strict=True):
+        cv2.imwrite(name, img)
+    return names
 
 
 def test_export_from_calibrate_and_handeye_dirs(tmp_path, setup, capsys):
@@ -236,17 +260,21 @@ def test_export_from_calibrate_and_handeye_dirs(tmp_path, setup, capsys):
             str(tmp_path / "view.json"),
             "--box",
             *map(str, s["box_min_m"] + s["box_max_m"]),
+            "--golden",
+            *_golden_files(tmp_path, setup),
         ]
     )
     assert rc == 0, capsys.readouterr().err
     b = read_bundle(tmp_path / "b.zip")
     np.testing.assert_allclose(b.transforms["T_base_cam0"], setup["T_base_cam0"], atol=1e-12)
-    assert b.kind == "blob_stereo" and b.golden is None
+    assert b.kind == "blob_stereo" and b.golden["expected"]["reference"] == "runtime"
+    assert b.golden["expected"]["T_base_tool"] is not None
     rc = _main(["export", "--from", str(cal), "--out", str(tmp_path / "c")])
     assert rc == 2 and "needs" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+    (tmp_path / "nothing").mkdir()
     with pytest.raises(Exception, match="holds no export.json"):
-        export_from_run([tmp_path], tmp_path / "d")
+        export_from_run([tmp_path / "nothing"], tmp_path / "d")
 
 
 def test_two_camera_sources_are_refused_unless_cameras_names_one(tmp_path, setup, capsys):
@@ -274,7 +302,8 @@ def test_two_camera_sources_are_refused_unless_cameras_names_one(tmp_path, setup
     s = setup["safety"]
     args = ["export", "--from", str(dirs["cal"]), "--from", str(dirs["rep"]), "--from", str(he)]
     opts = ["--pipeline", "blob_stereo", "--view-pose", str(tmp_path / "view.json"), "--box",
-            *map(str, s["box_min_m"] + s["box_max_m"])]  # fmt: skip
+            *map(str, s["box_min_m"] + s["box_max_m"]), "--golden",
+            *_golden_files(tmp_path, setup)]  # fmt: skip
     rc = _main([*args, "--out", str(tmp_path / "refused"), *opts])
     err = capsys.readouterr().err
     assert rc == 2

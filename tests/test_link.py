@@ -319,7 +319,7 @@ def test_twenty_concurrent_clients_some_sending_garbage():
 
 def _drawn_bins(tmp_path, n):
     from binjax.export import write_bundle
-    from binjax.export._demo import demo_setup, demo_truth_objects, draw_pair
+    from binjax.export._demo import blank_golden, demo_setup, demo_truth_objects, draw_pair
 
     setup = demo_setup()
     write_bundle(
@@ -329,6 +329,7 @@ def _drawn_bins(tmp_path, n):
         transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
         pipeline={"kind": "blob_stereo", "config": {}},
         safety=setup["safety"],
+        golden=blank_golden(setup["cameras"][0]),
     )
     d = tmp_path / "bins"
     d.mkdir()

@@ -15,7 +15,7 @@ from binjax.camera import project, unproject
 from binjax.cli import main as _main
 from binjax.errors import InputError
 from binjax.export import reference_pick, write_bundle
-from binjax.export._demo import demo_setup, draw_pair
+from binjax.export._demo import blank_golden, demo_setup, draw_pair
 from binjax.io import read_cameramodel, write_cameramodel
 from binjax.runtime import (
     Picker,
@@ -51,7 +51,7 @@ def _bundle(tmp_path, setup, *, kind="blob_stereo", golden=None, name="b"):
             transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
             pipeline={"kind": kind, "config": {"threshold": "otsu"}},
             safety=setup["safety"],
-            golden=golden,
+            golden=golden or blank_golden(setup["cameras"][0]),
         )
     )
 

@@ -20,6 +20,7 @@ from binjax.experiments._hema_export import safety_envelope
 from binjax.experiments.dualarm import Cell, locate, render
 from binjax.experiments.dualarm._export import MAP_NAMES, MAX_TILT_RAD, pipeline_config
 from binjax.export import write_bundle
+from binjax.export._demo import blank_golden
 from binjax.pick import LocateOptions
 from binjax.runtime import Picker, check_envelope, read_bundle
 from binjax.stereo import rectification_maps, rectify
@@ -58,6 +59,7 @@ def _bundle(path, cell, options, **drop):
         pipeline={"kind": "stereo_plane", "config": pipeline_config(cell, options)},
         safety=safety_envelope(bin_002(), max_tilt_rad=MAX_TILT_RAD),
         weights=weights,
+        golden=blank_golden(cell.cameras[0]),
     )
     return read_bundle(path)
 
@@ -92,7 +94,7 @@ def test_blank_or_mismatched_images_and_a_bundle_without_maps(world, tmp_path):
     assert not pk["ok"] and pk["reason"] == "not_found: no_candidate"
     assert pk["T_base_tool"] is None
     small = np.zeros((240, 320), np.uint8)
-    with pytest.raises(InputError, match="rectification is for"):
+    with pytest.raises(InputError, match=r"calibrated for \(640, 480\)"):
         Picker(b).pick(small, small, capture_time=time.time())
     nomaps = _bundle(tmp_path / "c", cell, opt, weights=("map1_y",))
     with pytest.raises(InputError, match="weights lack map1_y"):

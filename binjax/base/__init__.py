@@ -4,7 +4,8 @@
 - the Hema pipeline's JSON config schema, defaults, presets and weight checks;
 - rigid transforms, Rodrigues and quaternions on numpy arrays (``binjax.lie`` has the JAX
   twins);
-- the pick success rules (``judge_pick``; ``judge_suction`` for tilted faces).
+- the pick success rules (``judge_pick``; ``judge_suction`` for tilted faces);
+- the rule that a command's output never is, holds or lies inside one of its inputs.
 
 Importing it never loads JAX, OpenCV or the robot link (``tests/test_architecture.py``).
 """
@@ -21,6 +22,8 @@ from ._lensmodels import check_lensmodel as check_lensmodel
 from ._lensmodels import lensmodel_from_mrcal as lensmodel_from_mrcal
 from ._lensmodels import mrcal_lensmodel as mrcal_lensmodel
 from ._lensmodels import num_intrinsics as num_intrinsics
+from ._paths import check_not_input as check_not_input
+from ._paths import input_paths as input_paths
 from ._rigid import R_from_quat_wxyz as R_from_quat_wxyz
 from ._rigid import R_from_rotvec as R_from_rotvec
 from ._rigid import T_from_Rt as T_from_Rt
@@ -52,6 +55,8 @@ __all__ = [
     "lensmodel_from_mrcal",
     "mrcal_lensmodel",
     "num_intrinsics",
+    "check_not_input",
+    "input_paths",
     "R_from_quat_wxyz",
     "R_from_rotvec",
     "T_from_Rt",

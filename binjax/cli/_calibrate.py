@@ -17,11 +17,13 @@ def _calibrate(args) -> int:
     lensmodel = check_lensmodel(args.model)
     target = load_target(args.target)
     out = Path(args.out)
-    prepare_outdir(out, force=args.force)
+    prepare_outdir(out, force=args.force, inputs=[args.images])
     cal, failed = calibrate_images(target, args.images, lensmodel=lensmodel)
     for f in failed:
         print(f"binjax: warning: {f['name']}: {f['reason']}", file=sys.stderr)
-    write_outdir(out, calibration_files(cal, failed, target), force=args.force)
+    write_outdir(
+        out, calibration_files(cal, failed, target), force=args.force, inputs=[args.images]
+    )
     print(summary(cal, failed))
     print(f"  wrote {out}/")
     return 0

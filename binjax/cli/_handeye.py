@@ -18,7 +18,8 @@ def _handeye(args) -> int:
 
     target = load_target(args.target)
     out = Path(args.out)
-    prepare_outdir(out, force=args.force)
+    inputs = [args.images, args.poses, args.intrinsics]
+    prepare_outdir(out, force=args.force, inputs=inputs)
     touch_off = None
     if args.touch_off is not None:
         touch_off = (args.touch_off[:3], args.touch_off[3:])
@@ -36,7 +37,7 @@ def _handeye(args) -> int:
     )
     for f in info["failed_images"]:
         print(f"binjax: warning: {f['name']}: {f['reason']}", file=sys.stderr)
-    write_outdir(out, handeye_files(res, info), force=args.force)
+    write_outdir(out, handeye_files(res, info), force=args.force, inputs=inputs)
     print(handeye_summary(res, info))
     print(f"  wrote {out}/")
     return 0

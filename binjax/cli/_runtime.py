@@ -24,9 +24,21 @@ def _export(args) -> int:
 
     overrides = {}
     if args.pipeline:
-        overrides["pipeline"] = {"kind": args.pipeline, "config": json.loads(args.config or "{}")}
+        try:
+            config = json.loads(args.config or "{}")
+        except json.JSONDecodeError as err:
+            raise InputError(f"--config is not JSON ({err}); give an object like '{{}}'") from err
+        if not isinstance(config, dict):
+            raise InputError(f"--config must be a JSON object, got {type(config).__name__}")
+        overrides["pipeline"] = {"kind": args.pipeline, "config": config}
     if args.view_pose:
-        overrides["transforms"] = {"T_base_flange": json.loads(Path(args.view_pose).read_text())}
+        try:
+            view = json.loads(Path(args.view_pose).read_text())
+        except OSError as err:
+            raise InputError(f"--view-pose {args.view_pose}: {err.strerror}") from err
+        except json.JSONDecodeError as err:
+            raise InputError(f"--view-pose {args.view_pose} is not JSON ({err})") from err
+        overrides["transforms"] = {"T_base_flange": view}
     if args.box:
         overrides["safety"] = {
             "box_min_m": args.box[:3],
@@ -34,22 +46,47 @@ def _export(args) -> int:
             "approach_height_m": args.approach_height,
             "max_age_s": args.max_age,
         }
+    golden = None
+    if args.golden:
+        from ..runtime import read_gray
+
+        golden = tuple(read_gray(p) for p in args.golden)
     out = export_from_run(
         args.from_dirs,
         args.out,
         overrides=overrides,
         cameras_from=args.cameras,
+        golden_pair=golden,
+        key=_key(args),
         force=args.force,
     )
     print(f"wrote {out}")
     return 0
 
 
-def _picker(args):
+def _key(args) -> bytes | None:
+    from ..runtime import load_key
+
+    return load_key(args.key_file) if getattr(args, "key_file", None) else None
+
+
+def _picker(args, *, self_test: bool = True):
+    """The bundle's Picker; with ``self_test`` the golden pair must pass first (else
+    InputError: no pose is computed from a bundle that fails it)."""
     from ..runtime import Picker, read_bundle
 
-    max_age = None if args.max_age is None else float(args.max_age)
-    return Picker(read_bundle(args.bundle), max_age_s=max_age)
+    try:
+        max_age = None if args.max_age is None else float(args.max_age)
+    except ValueError as err:
+        raise InputError(
+            f"--max-age must be a number of seconds or 'inf', got {args.max_age!r}"
+        ) from err
+    picker = Picker(read_bundle(args.bundle, key=_key(args)), max_age_s=max_age)
+    if self_test:
+        st = picker.self_test()
+        if not st["ok"]:
+            raise InputError(f"the bundle's golden pair fails its self-test: {st['message']}")
+    return picker
 
 
 def _pick(args) -> int:
@@ -166,11 +203,20 @@ def add_runtime_parsers(subparsers) -> None:
     )
     e.add_argument("--approach-height", type=float, default=0.1, help="m (default 0.1)")
     e.add_argument("--max-age", type=float, default=1.0, help="s (default 1)")
+    e.add_argument(
+        "--golden",
+        nargs=2,
+        metavar=("LEFT", "RIGHT"),
+        help="a stereo pair of the cameras for the bundle's self-test, when no --from holds one"
+        " (its expected pick is the runtime's at export)",
+    )
+    e.add_argument("--key-file", help="sign the manifest with this key (HMAC-SHA256)")
     e.add_argument("--force", action="store_true", help="replace an existing --out")
     e.set_defaults(func=_export)
 
     def common(p):
         p.add_argument("--bundle", required=True, help="bundle directory or .zip")
+        p.add_argument("--key-file", help="the key the bundle was signed with (HMAC-SHA256)")
         p.add_argument(
             "--max-age",
             help="refuse images older than this (s; 'inf' to replay);"

@@ -150,7 +150,8 @@ def _stereo(args) -> int:
     from ._outdir import prepare_outdir, write_outdir
 
     out = Path(args.out)
-    prepare_outdir(out, force=args.force)
+    inputs = [args.left, args.right, args.mask, args.mask_right, args.rig, args.middlebury]
+    prepare_outdir(out, force=args.force, inputs=inputs)
     left = _read_image(args.left, "--left")
     right = _read_image(args.right, "--right")
     if left.shape != right.shape:
@@ -228,7 +229,7 @@ def _stereo(args) -> int:
         "matches.csv": write_csv,
         "report.json": lambda path: path.write_text(json.dumps(report, indent=2) + "\n"),
     }
-    write_outdir(out, files, force=args.force)
+    write_outdir(out, files, force=args.force, inputs=inputs)
     print(
         f"binjax stereo: {report['n_matches']} matches ({args.method}), median z"
         f" {report['z_median_m'] or 0:.3f} m, {1e3 * report['time_s']:.0f} ms\n  wrote {out}/"

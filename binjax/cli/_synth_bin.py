@@ -280,6 +280,20 @@ def _synth_conveyor(args) -> int:
     return 0
 
 
+def _height(text: str) -> float:
+    """argparse type: a finite camera height in (0, 5] m."""
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
+    if not (math.isfinite(v) and 0 < v <= 5):
+        raise argparse.ArgumentTypeError(f"the height must be in (0, 5] m, got {text}")
+    return v
+
+
 def add_synth_bin_parsers(synth_subparsers) -> None:
     """Add the ``bin`` and ``conveyor`` subcommands to ``binjax synth``'s subparsers."""
     from ..synth import LIGHT_PRESETS
@@ -300,7 +314,7 @@ def add_synth_bin_parsers(synth_subparsers) -> None:
     b.add_argument("--rig", default="stereo70", help="stereo70 (eye-in-hand) or fixed800")
     b.add_argument("--light", default="default", choices=sorted(LIGHT_PRESETS))
     b.add_argument(
-        "--height", type=float, default=0.45, metavar="M",
+        "--height", type=_height, default=0.45, metavar="M",
         help="camera 0 above the bin floor (m), eye-in-hand",
     )  # fmt: skip
     b.add_argument(

@@ -95,3 +95,10 @@ def demo_truth_objects(p_base: np.ndarray, *, radius_m: float = 0.02) -> list[di
     T = np.eye(4)
     T[:3, 3] = np.asarray(p_base, float) - [0.0, 0.0, 0.01]
     return [{"id": 1, "T_base_obj": T.tolist(), "size_m": [side, side, 0.02]}]
+
+
+def blank_golden(camera) -> dict:
+    """A golden pair that must give no pick: two black images of ``camera``'s size."""
+    w, h = (int(v) for v in camera.imagersize)
+    blank = np.zeros((h, w), np.uint8)
+    return {"left": blank, "right": blank.copy(), "expected": {"T_base_tool": None}}

@@ -13,9 +13,17 @@ import cv2
 import numpy as np
 
 from .. import __version__
-from ..base import T_from_rt
+from ..base import T_from_rt, check_not_input
 from ..errors import InputError
-from ..runtime import MANIFEST, SCHEMA_VERSION, read_bundle, sha256_hex, validate_manifest
+from ..runtime import (
+    MANIFEST,
+    SCHEMA_VERSION,
+    SIGNATURE,
+    read_bundle,
+    sha256_hex,
+    sign_manifest,
+    validate_manifest,
+)
 
 _MOUNTS = ("flange", "base")
 
@@ -107,7 +115,9 @@ def write_bundle(
     safety: dict,
     weights: dict | None = None,
     golden: dict | None = None,
+    key: bytes | None = None,
     force: bool = False,
+    inputs=(),
 ) -> Path:
     """Write an export bundle directory, or a ``.zip`` when ``out`` ends in ``.zip``.
 
@@ -132,9 +142,15 @@ def write_bundle(
         safety: ``box_min_m``, ``box_max_m`` ((3,), base frame, m), ``approach_height_m``,
             ``max_age_s``.
         weights: name -> numeric np.ndarray, stored as ``weights.npz`` (no pickle).
-        golden: ``{"left", "right"}`` uint8 (H, W) images plus ``"locate"`` (the JAX
-            pipeline's result on them) or ``"expected"`` (a dict with ``T_base_tool``).
-        force: replace an existing non-empty ``out``.
+        golden: ``{"left", "right"}`` uint8 (H, W) images of camera 0's size plus
+            ``"locate"`` (the JAX pipeline's result on them) or ``"expected"`` (a dict with
+            ``T_base_tool``, None for a pair that must give no pick). Required: the runtime
+            self-tests on it before its first pose.
+        key: the plant's signing key (``binjax.runtime.load_key``): ``manifest.sig`` is then
+            an HMAC-SHA256 that only holders of the key can make; None: a plain sha256.
+        force: replace an existing non-empty ``out`` that is a bundle (never anything else).
+        inputs: paths the bundle is made from; an ``out`` that is, holds or lies inside one
+            is refused (``binjax.base.check_not_input``).
 
     Returns:
         The path written.
@@ -142,11 +158,31 @@ def write_bundle(
     from ..io import write_cameramodel, write_opencv_yaml
 
     out = Path(out)
-    if out.exists() and not force and (out.is_file() or any(out.iterdir())):
-        raise InputError(f"--out {out} exists; choose a new path or pass --force")
+    check_not_input(out, inputs)
+    if out.exists() and (out.is_file() or any(out.iterdir())):
+        if not force:
+            raise InputError(f"--out {out} exists; choose a new path or pass --force")
+        if not _is_bundle(out):
+            raise InputError(
+                f"--out {out} is not a binjax bundle, so --force will not replace it; choose"
+                " another path"
+            )
     cameras = list(cameras)
     if not cameras:
         raise InputError("a bundle needs at least one camera")
+    if golden is None:
+        raise InputError(
+            "a bundle needs a golden pair (golden={'left', 'right', 'locate' or 'expected'}):"
+            " the runtime checks itself on it before it sends a pose"
+        )
+    size = tuple(int(v) for v in cameras[0].imagersize)
+    for k in ("left", "right"):
+        shape = np.shape(golden.get(k))
+        if shape[::-1] != size:
+            raise InputError(
+                f"the golden {k} image is {shape[::-1]} (W, H) but camera 0 is calibrated for"
+                f" {size}; the cameras and the images must belong together"
+            )
     if mount not in _MOUNTS:
         raise InputError(f"mount must be 'flange' or 'base', got {mount!r}")
     tr = {k: _rigid(v, k) for k, v in transforms.items()}
@@ -193,24 +229,24 @@ def write_bundle(
         np.savez(b, **arrays)
         wname = "weights.npz"
         files[wname] = b.getvalue()
-    gentry = None
-    if golden is not None:
-        expected = golden.get("expected")
-        if expected is None:
-            loc = golden["locate"]
-            expected = {
-                **reference_pick(loc, cameras[0], np.asarray(tr["T_base_cam0"])),
-                "locate": {k: v for k, v in loc.items() if k != "features"},
-                "reference": "jax",
-            }
-        files["golden/left.png"] = _png(golden["left"], "golden left")
-        files["golden/right.png"] = _png(golden["right"], "golden right")
-        files["golden/expected.json"] = (json.dumps(expected, indent=2) + "\n").encode()
-        gentry = {
-            "left": "golden/left.png",
-            "right": "golden/right.png",
-            "expected": "golden/expected.json",
+    expected = golden.get("expected")
+    if expected is None and golden.get("locate") is not None:
+        loc = golden["locate"]
+        expected = {
+            **reference_pick(loc, cameras[0], np.asarray(tr["T_base_cam0"])),
+            "locate": {k: v for k, v in loc.items() if k != "features"},
+            "reference": "jax",
         }
+    elif expected is None:
+        expected = _runtime_expected(files, entries, tr, pipeline, safety, golden)
+    files["golden/left.png"] = _png(golden["left"], "golden left")
+    files["golden/right.png"] = _png(golden["right"], "golden right")
+    files["golden/expected.json"] = (json.dumps(expected, indent=2) + "\n").encode()
+    gentry = {
+        "left": "golden/left.png",
+        "right": "golden/right.png",
+        "expected": "golden/expected.json",
+    }
     manifest = {
         "schema_version": SCHEMA_VERSION,
         "binjax_version": __version__,
@@ -234,6 +270,7 @@ def write_bundle(
     manifest["safety"] = json.loads(json.dumps(manifest["safety"], default=_jsonable))
     validate_manifest(manifest, source=f"bundle {out}")
     files[MANIFEST] = (json.dumps(manifest, indent=2) + "\n").encode()
+    files[SIGNATURE] = (json.dumps(sign_manifest(manifest, key), indent=2) + "\n").encode()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -247,13 +284,47 @@ def write_bundle(
             for k, v in files.items():
                 (target / k).parent.mkdir(parents=True, exist_ok=True)
                 (target / k).write_bytes(v)
-        read_bundle(target)  # it reads back (checksums, cameras, golden) before it is placed
+        read_bundle(target, key=key)  # it reads back (signature, checksums, golden) first
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
         target.rename(out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+def _runtime_expected(files, entries, tr, pipeline, safety, golden) -> dict:
+    """The golden pair's pick by the runtime's own pipeline, at export (``reference``
+    ``"runtime"``): for kinds without a JAX twin. It guards the bundle against later change
+    (a tampered file, another OpenCV), not against a bug of the runtime itself."""
+    from ..runtime import Bundle, Picker, load_weights_npz, parse_opencv_yaml
+
+    cams = [parse_opencv_yaml(files[e["opencv_yaml"]].decode("utf-8"), source="export")
+            for e in entries]  # fmt: skip
+    manifest = {"pipeline": {"kind": pipeline.get("kind"), "config": pipeline.get("config", {})},
+                "safety": {**safety, "frame": "base"}}  # fmt: skip
+    w = load_weights_npz(files["weights.npz"]) if "weights.npz" in files else {}
+    T = {k: np.asarray(v, np.float64) for k, v in tr.items()}
+    b = Bundle("export", manifest, cams, T, w, None, np.asarray(safety["box_min_m"], float),
+               np.asarray(safety["box_max_m"], float))  # fmt: skip
+    picker = Picker(b)
+    loc = picker.locate(golden["left"], golden["right"], config=b.config, weights=w, cameras=cams,
+                        transforms=T)  # fmt: skip
+    got = picker.pick_from_location(loc)
+    return {"T_base_tool": got["T_base_tool"], "p_base_m": got["p_base_m"],
+            "locate": {k: v for k, v in loc.items() if k != "features"},
+            "reference": "runtime"}  # fmt: skip
+
+
+def _is_bundle(path: Path) -> bool:
+    """A directory holding manifest.json, or a zip file with manifest.json at its root."""
+    if path.is_dir():
+        return (path / MANIFEST).is_file()
+    try:
+        with zipfile.ZipFile(path) as z:
+            return MANIFEST in z.namelist()
+    except (zipfile.BadZipFile, OSError):
+        return False
 
 
 def _jsonable(v):
@@ -306,6 +377,8 @@ def export_from_run(
     *,
     overrides: dict | None = None,
     cameras_from: str | os.PathLike | None = None,
+    golden_pair: tuple | None = None,
+    key: bytes | None = None,
     force: bool = False,
 ) -> Path:
     """Export a bundle from what ``binjax reproduce``, ``calibrate`` or ``handeye`` wrote.
@@ -327,6 +400,9 @@ def export_from_run(
             ``run_dirs`` carry cameras (a user's calibration and an experiment's synthetic rig):
             that is refused rather than letting one silently win. It may also be a directory
             not among ``run_dirs`` (e.g. a ``binjax calibrate`` output).
+        golden_pair: ``(left, right)`` uint8 images of the cameras, the self-test pair when
+            no ``export.json`` gives one (its expected pick: the runtime's own at export).
+        key: the plant's signing key (``write_bundle``).
         force: replace an existing ``out``.
 
     Returns:
@@ -335,6 +411,7 @@ def export_from_run(
     from ..io import read_cameramodel
 
     dirs = [Path(d) for d in ([run_dirs] if isinstance(run_dirs, str | os.PathLike) else run_dirs)]
+    check_not_input(Path(out), [*dirs] + ([cameras_from] if cameras_from is not None else []))
     spec: dict = {"transforms": {}}
     carried: dict[Path, list] = {}  # directory -> the cameras it carries
     golden = None
@@ -394,6 +471,13 @@ def export_from_run(
                 f"the bundle needs '{k}' and no --from directory gave it; pass it as an option"
             )
     cameras = [read_cameramodel(p) for p in _camera_source(carried, cameras_from)]
+    if golden is None and golden_pair is not None:
+        golden = {"left": golden_pair[0], "right": golden_pair[1]}
+    if golden is None:
+        raise InputError(
+            "the bundle needs a golden pair and no --from directory holds one: pass --golden"
+            " LEFT RIGHT (a stereo pair of these cameras); nothing was written"
+        )
     return write_bundle(
         out,
         cameras=cameras,
@@ -403,5 +487,7 @@ def export_from_run(
         safety=spec["safety"],
         weights=weights,
         golden=golden,
+        key=key,
         force=force,
+        inputs=[*dirs] + ([cameras_from] if cameras_from is not None else []),
     )

@@ -6,12 +6,18 @@ See ``docs/bundle.md`` (the export bundle) and ``docs/protocol.md`` (the robot l
 from ..base import check_pick as check_pick
 from ..base import judge_pick as judge_pick
 from ._bundle import MANIFEST as MANIFEST
+from ._bundle import MAX_BUNDLE_BYTES as MAX_BUNDLE_BYTES
 from ._bundle import SCHEMA_VERSION as SCHEMA_VERSION
+from ._bundle import SIGNATURE as SIGNATURE
 from ._bundle import Bundle as Bundle
 from ._bundle import BundleError as BundleError
+from ._bundle import canonical_manifest as canonical_manifest
+from ._bundle import check_signature as check_signature
+from ._bundle import load_key as load_key
 from ._bundle import load_weights_npz as load_weights_npz
 from ._bundle import read_bundle as read_bundle
 from ._bundle import sha256_hex as sha256_hex
+from ._bundle import sign_manifest as sign_manifest
 from ._bundle import validate_manifest as validate_manifest
 from ._camera_np import CameraNP as CameraNP
 from ._camera_np import parse_cameramodel as parse_cameramodel
@@ -40,12 +46,18 @@ from ._source import read_gray as read_gray
 
 __all__ = [
     "MANIFEST",
+    "MAX_BUNDLE_BYTES",
     "SCHEMA_VERSION",
+    "SIGNATURE",
     "Bundle",
     "BundleError",
+    "canonical_manifest",
+    "check_signature",
+    "load_key",
     "load_weights_npz",
     "read_bundle",
     "sha256_hex",
+    "sign_manifest",
     "validate_manifest",
     "CameraNP",
     "parse_cameramodel",

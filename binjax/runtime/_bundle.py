@@ -1,13 +1,18 @@
 """The export bundle (``docs/bundle.md``): layout, manifest schema, safe reading.
 
 A bundle is a directory, or the same files in one ``.zip`` (at its root). ``manifest.json``
-describes everything and holds the sha256 of every other file. Reading never executes
-anything from the bundle: JSON, ``ast.literal_eval`` for ``.cameramodel`` text, OpenCV
-FileStorage for YAML, ``np.load(allow_pickle=False)`` for weights, ``cv2.imdecode`` for PNGs.
+describes everything and holds the sha256 of every other file; ``manifest.sig`` holds the
+digest of the manifest's canonical form (sha256, or HMAC-SHA256 with a key the plant keeps),
+so that no field of the manifest (the safety box, the transforms, ``max_age_s``) changes
+unnoticed. Reading never executes anything from the bundle: JSON, ``ast.literal_eval`` for
+``.cameramodel`` text, OpenCV FileStorage for YAML, ``np.load(allow_pickle=False)`` for
+weights, ``cv2.imdecode`` for PNGs; nothing outside the bundle (no symlink) is followed and
+no more than ``MAX_BUNDLE_BYTES`` are read or inflated.
 """
 
 import dataclasses
 import hashlib
+import hmac
 import io
 import json
 import os
@@ -21,8 +26,12 @@ import numpy as np
 from ..errors import InputError
 from ._camera_np import CameraNP, parse_cameramodel, parse_opencv_yaml
 
-SCHEMA_VERSION = "1.0.0"
+SCHEMA_VERSION = "2.0.0"
 MANIFEST = "manifest.json"
+SIGNATURE = "manifest.sig"
+#: the most a bundle may hold, unpacked (bytes); ``BINJAX_MAX_BUNDLE_MB`` raises it
+MAX_BUNDLE_BYTES = 256 << 20
+_MIN_KEY_BYTES = 16
 _SEMVER = re.compile(r"^(\d+)\.(\d+)\.(\d+)$")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 
@@ -34,6 +43,98 @@ class BundleError(InputError):
 def sha256_hex(data: bytes) -> str:
     """The sha256 of ``data`` as 64 lowercase hex digits."""
     return hashlib.sha256(data).hexdigest()
+
+
+def max_bundle_bytes() -> int:
+    """``MAX_BUNDLE_BYTES``, or ``BINJAX_MAX_BUNDLE_MB`` MiB when that is set."""
+    v = os.environ.get("BINJAX_MAX_BUNDLE_MB")
+    if v is None:
+        return MAX_BUNDLE_BYTES
+    try:
+        return int(float(v) * (1 << 20))
+    except ValueError as err:
+        raise BundleError(f"BINJAX_MAX_BUNDLE_MB must be a number of MiB, got {v!r}") from err
+
+
+def _limit_error(source: str, what: str, n: int) -> BundleError:
+    return BundleError(
+        f"{source}: {what} is {n / (1 << 20):.1f} MiB, over the {max_bundle_bytes() >> 20} MiB"
+        " limit for bundles; set BINJAX_MAX_BUNDLE_MB to raise it if the bundle is trusted"
+    )
+
+
+def canonical_manifest(manifest: dict) -> bytes:
+    """The manifest's canonical bytes (sorted keys, no spaces, UTF-8): what is signed."""
+    return json.dumps(manifest, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
+                      allow_nan=False).encode("utf-8")  # fmt: skip
+
+
+def load_key(path: str | os.PathLike) -> bytes:
+    """A signing key from ``path`` (its bytes, surrounding whitespace stripped; >= 16 bytes).
+
+    Raises:
+        InputError: the file is missing, unreadable or too short.
+    """
+    p = Path(path)
+    try:
+        key = p.read_bytes().strip()
+    except OSError as err:
+        raise InputError(f"--key-file {p}: cannot read it ({err.strerror})") from err
+    if len(key) < _MIN_KEY_BYTES:
+        raise InputError(
+            f"--key-file {p}: a key needs at least {_MIN_KEY_BYTES} bytes (got {len(key)});"
+            " make one with: python -c 'import secrets; print(secrets.token_hex(32))' > KEY"
+        )
+    return key
+
+
+def sign_manifest(manifest: dict, key: bytes | None = None) -> dict:
+    """``manifest.sig``'s content: ``{"algorithm": "sha256", "digest"}`` of the canonical
+    manifest, or ``{"algorithm": "hmac-sha256", "key_id", "digest"}`` with ``key``
+    (``key_id``: the first 16 hex digits of the key's sha256, to name the key needed)."""
+    body = canonical_manifest(manifest)
+    if key is None:
+        return {"algorithm": "sha256", "digest": sha256_hex(body)}
+    return {
+        "algorithm": "hmac-sha256",
+        "key_id": sha256_hex(key)[:16],
+        "digest": hmac.new(key, body, hashlib.sha256).hexdigest(),
+    }
+
+
+def check_signature(manifest: dict, sig_bytes: bytes | None, *, key: bytes | None,
+                    source: str) -> None:  # fmt: skip
+    """Raise BundleError unless ``manifest.sig`` matches the manifest (and ``key``).
+
+    A bundle signed with a key needs that key; with a key given, an unsigned bundle is
+    refused (the plant asked for signed bundles).
+    """
+    if sig_bytes is None:
+        raise BundleError(
+            f"{source} has no {SIGNATURE} (the manifest's digest); re-export it with this binjax"
+        )
+    try:
+        sig = json.loads(sig_bytes.decode("utf-8"))
+        algorithm, digest = sig["algorithm"], sig["digest"]
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
+        raise BundleError(f"{source}: {SIGNATURE} is not a binjax signature ({err!r:.80})") from err
+    if algorithm == "hmac-sha256" and key is None:
+        raise BundleError(
+            f"{source} is signed with key {sig.get('key_id')!r}; pass that key (--key-file)"
+        )
+    if algorithm == "sha256" and key is not None:
+        raise BundleError(
+            f"{source} is not signed with a key, but a key was given; re-export it with"
+            " --key-file (or drop --key-file to accept unsigned bundles)"
+        )
+    if algorithm not in ("sha256", "hmac-sha256"):
+        raise BundleError(f"{source}: {SIGNATURE} algorithm {algorithm!r} is not known")
+    want = sign_manifest(manifest, key)["digest"]
+    if not isinstance(digest, str) or not hmac.compare_digest(digest, want):
+        raise BundleError(
+            f"{source}: manifest.json does not match its {SIGNATURE} (the manifest was changed"
+            " after export" + (", or this is not its key)" if key else ")") + "; re-export it"
+        )
 
 
 def _is_num(v) -> bool:
@@ -102,6 +203,18 @@ def parse_schema_version(text, *, source: str = "bundle") -> tuple[int, int, int
     return tuple(int(g) for g in m.groups())
 
 
+def _check_major(manifest: dict, source: str) -> None:
+    got = parse_schema_version(manifest.get("schema_version"), source=source)
+    ours = parse_schema_version(SCHEMA_VERSION)
+    if got[0] != ours[0]:
+        older = "a newer" if got[0] > ours[0] else "an older"
+        raise BundleError(
+            f"{source}: bundle schema_version {'.'.join(map(str, got))} is {older} major"
+            f" version than this binjax reads ({SCHEMA_VERSION}); re-export it with a matching"
+            " binjax or upgrade the runtime"
+        )
+
+
 def validate_manifest(manifest, *, source: str = "bundle") -> dict:
     """Check a manifest dict field by field (schema 1.x); the first bad field raises.
 
@@ -120,15 +233,7 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
     c = _Check(source)
     if not isinstance(manifest, dict):
         raise BundleError(f"{source}: manifest.json must hold a JSON object")
-    got = parse_schema_version(manifest.get("schema_version"), source=source)
-    ours = parse_schema_version(SCHEMA_VERSION)
-    if got[0] != ours[0]:
-        older = "newer" if got[0] > ours[0] else "older"
-        raise BundleError(
-            f"{source}: bundle schema_version {'.'.join(map(str, got))} is a {older} major"
-            f" version than this binjax reads ({SCHEMA_VERSION}); re-export it with a matching"
-            " binjax or upgrade the runtime"
-        )
+    _check_major(manifest, source)
     c.get(manifest, "binjax_version", "binjax_version", str, "a string")
     c.get(manifest, "created_utc", "created_utc", str, "an ISO 8601 string")
     units = c.get(manifest, "units", "units", dict, "an object")
@@ -182,10 +287,9 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
         c.fail("safety.max_age_s", "a number > 0", s["max_age_s"])
     if "max_tilt_rad" in s and c.number(s, "max_tilt_rad", "safety.max_tilt_rad", lo=0.0) > 1.0:
         c.fail("safety.max_tilt_rad", "a tilt in [0, 1] rad (at most 57 deg)", s["max_tilt_rad"])
-    g = c.get(manifest, "golden", "golden", dict, "an object or null", optional=True)
-    if g is not None:
-        for k in ("left", "right", "expected"):
-            c.get(g, k, f"golden.{k}", str, "a file name")
+    g = c.get(manifest, "golden", "golden", dict, "an object (a golden pair is required)")
+    for k in ("left", "right", "expected"):
+        c.get(g, k, f"golden.{k}", str, "a file name")
     files = c.get(manifest, "files", "files", dict, "an object of file name -> sha256")
     for name, h in files.items():
         if not isinstance(h, str) or not _HEX64.match(h):
@@ -195,7 +299,7 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
     refs = [pipe.get("weights")] + [
         cam.get(k) for cam in cams for k in ("cameramodel", "opencv_yaml")
     ]
-    refs += list(g.values()) if g else []
+    refs += list(g.values())
     for r in refs:
         if r is not None and r not in files:
             raise BundleError(f"{source}: {r!r} is referenced by the manifest but not in 'files'")
@@ -212,7 +316,7 @@ class Bundle:
         cameras: one CameraNP per camera (camera k's rt_cam_ref = rt_camk_cam0).
         transforms: name -> (4, 4) float64 rigid transform (m), e.g. ``T_base_cam0``.
         weights: name -> np.ndarray (plain numeric arrays) or {}.
-        golden: None or {"left": uint8 (H, W), "right": uint8 (H, W), "expected": dict}.
+        golden: {"left": uint8 (H, W), "right": uint8 (H, W), "expected": dict}.
         box_min_m, box_max_m: (3,) float64 safety box in the base frame (m).
     """
 
@@ -221,7 +325,7 @@ class Bundle:
     cameras: list[CameraNP]
     transforms: dict
     weights: dict
-    golden: dict | None
+    golden: dict
     box_min_m: np.ndarray
     box_max_m: np.ndarray
 
@@ -241,23 +345,49 @@ class Bundle:
         return self.manifest["safety"]
 
 
-def _read_files(path: Path) -> dict[str, bytes]:
+def _read_files(path: Path, source: str) -> dict[str, bytes]:
+    """Every file of a bundle directory or zip (name -> bytes): no symlink followed, no
+    member outside the bundle, at most ``max_bundle_bytes()`` in all (sizes checked before a
+    byte is inflated), members not listed in the manifest refused before they are read."""
+    limit = max_bundle_bytes()
     if path.is_dir():
-        out = {}
+        files, total = {}, 0
         for p in sorted(path.rglob("*")):
+            if p.is_symlink():
+                raise BundleError(
+                    f"{source}: {p.relative_to(path).as_posix()!r} is a symbolic link; a bundle"
+                    " holds plain files only"
+                )
             if p.is_file():
-                out[p.relative_to(path).as_posix()] = p.read_bytes()
-        return out
+                total += p.stat().st_size
+                if total > limit:
+                    raise _limit_error(source, "the directory", total)
+                files[p.relative_to(path).as_posix()] = p.read_bytes()
+        return files
     if path.is_file():
         try:
             with zipfile.ZipFile(path) as z:
+                infos = [i for i in z.infolist() if not i.is_dir()]
+                total = sum(i.file_size for i in infos)
+                if total > limit:
+                    raise _limit_error(source, "the unpacked zip", total)
+                names = {i.filename for i in infos}
+                listed = None
+                if MANIFEST in names:
+                    try:
+                        listed = set(json.loads(z.read(MANIFEST).decode("utf-8"))["files"])
+                    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+                        listed = None  # read_bundle names the problem
                 out = {}
-                for info in z.infolist():
-                    if info.is_dir():
-                        continue
-                    if info.file_size > 1 << 30:
-                        raise BundleError(f"bundle {path}: member {info.filename!r} over 1 GiB")
-                    out[info.filename] = z.read(info)
+                for info in infos:
+                    n = info.filename
+                    if listed is not None and n not in listed | {MANIFEST, SIGNATURE}:
+                        raise BundleError(f"{source}: file {n!r} is not listed in the manifest")
+                    with z.open(info) as f:
+                        data = f.read(info.file_size + 1)
+                    if len(data) > info.file_size:  # a member that inflates past its header
+                        raise _limit_error(source, f"member {n!r}", len(data))
+                    out[n] = data
                 return out
         except zipfile.BadZipFile as err:
             raise BundleError(
@@ -284,6 +414,13 @@ def load_weights_npz(data: bytes, *, source: str = "weights") -> dict:
         dict name -> np.ndarray (integer, float or bool dtype).
     """
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            total = sum(i.file_size for i in zf.infolist())
+    except zipfile.BadZipFile as err:
+        raise BundleError(f"{source}: not a plain-array .npz ({err})") from err
+    if total > max_bundle_bytes():
+        raise _limit_error(source, "the unpacked weights", total)
+    try:
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             out = {k: z[k] for k in z.files}
     except (ValueError, OSError, zipfile.BadZipFile) as err:
@@ -294,16 +431,20 @@ def load_weights_npz(data: bytes, *, source: str = "weights") -> dict:
     return out
 
 
-def read_bundle(path: str | os.PathLike) -> Bundle:
+def read_bundle(path: str | os.PathLike, *, key: bytes | None = None) -> Bundle:
     """Read and verify a bundle directory or ``.zip`` (numpy + OpenCV only).
 
-    Checks, in order: ``manifest.json`` is JSON; its ``schema_version`` major equals this
-    reader's; every field (the first bad one is named); every listed file exists and its
-    sha256 matches; no file is unlisted; the camera files, weights and golden pair parse;
-    camera 1's ``rt_cam_ref`` agrees with ``transforms.T_cam1_cam0``.
+    Checks, in order: the size limit and no symlinks; ``manifest.json`` is JSON; its
+    ``schema_version`` major equals this reader's; ``manifest.sig`` matches the canonical
+    manifest (HMAC with ``key`` when the bundle was signed with one); every field (the first
+    bad one is named); every listed file exists and its sha256 matches; no file is unlisted;
+    the camera files, weights and golden pair parse, and the golden images have camera 0's
+    size; camera 1's ``rt_cam_ref`` agrees with ``transforms.T_cam1_cam0``.
 
     Args:
         path: the bundle directory or ``.zip``.
+        key: the plant's signing key (``load_key``) when bundles are signed; None accepts
+            only bundles signed without a key.
 
     Returns:
         Bundle (see its fields).
@@ -313,13 +454,16 @@ def read_bundle(path: str | os.PathLike) -> Bundle:
     """
     path = Path(path)
     source = f"bundle {path}"
-    files = _read_files(path)
+    files = _read_files(path, source)
     if MANIFEST not in files:
         raise BundleError(f"{source} has no {MANIFEST}; is it a binjax export bundle?")
     try:
         manifest = json.loads(files[MANIFEST].decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise BundleError(f"{source}: {MANIFEST} is not valid JSON ({err})") from err
+    if isinstance(manifest, dict):
+        _check_major(manifest, source)
+    check_signature(manifest, files.get(SIGNATURE), key=key, source=source)
     parsed = validate_manifest(manifest, source=source)
     listed = manifest["files"]
     for name, digest in listed.items():
@@ -330,7 +474,7 @@ def read_bundle(path: str | os.PathLike) -> Bundle:
                 f"{source}: file {name!r} does not match its sha256 in the manifest (changed or"
                 " corrupted); re-export the bundle"
             )
-    extra = sorted(set(files) - set(listed) - {MANIFEST})
+    extra = sorted(set(files) - set(listed) - {MANIFEST, SIGNATURE})
     if extra:
         raise BundleError(f"{source}: file {extra[0]!r} is not listed in the manifest")
     cameras = []
@@ -358,18 +502,24 @@ def read_bundle(path: str | os.PathLike) -> Bundle:
             )
     w = manifest["pipeline"].get("weights")
     weights = load_weights_npz(files[w], source=f"{source}: {w}") if w else {}
-    golden = None
-    g = manifest.get("golden")
-    if g:
-        try:
-            expected = json.loads(files[g["expected"]].decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise BundleError(f"{source}: {g['expected']} is not valid JSON ({err})") from err
-        golden = {
-            "left": _decode_gray(files[g["left"]], g["left"], source),
-            "right": _decode_gray(files[g["right"]], g["right"], source),
-            "expected": expected,
-        }
+    g = manifest["golden"]
+    try:
+        expected = json.loads(files[g["expected"]].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise BundleError(f"{source}: {g['expected']} is not valid JSON ({err})") from err
+    golden = {
+        "left": _decode_gray(files[g["left"]], g["left"], source),
+        "right": _decode_gray(files[g["right"]], g["right"], source),
+        "expected": expected,
+    }
+    want = tuple(cameras[0].imagersize)[::-1]
+    for k in ("left", "right"):
+        if golden[k].shape != want:
+            raise BundleError(
+                f"{source}: the golden {k} image is {golden[k].shape[::-1]} (W, H) but camera 0"
+                f" is calibrated for {want[::-1]}; the cameras and the images do not belong"
+                " together"
+            )
     return Bundle(
         str(path), manifest, cameras, tr, weights, golden, parsed["box_min_m"], parsed["box_max_m"]
     )

@@ -68,6 +68,10 @@ def check_envelope(
     return None
 
 
+#: how far in the future a capture time may lie (s): clock skew between camera and host
+MAX_CLOCK_SKEW_S = 0.5
+
+
 class Picker:
     """Runs a bundle's pipeline on stereo pairs and turns the result into a safe pick.
 
@@ -82,12 +86,22 @@ class Picker:
             ``safety.max_age_s``; ``math.inf`` to replay recorded images.
         locate: override the pipeline function (tests); default the registry's for the
             bundle's ``pipeline.kind``.
+        max_skew_s: refuse images stamped more than this in the future (s; clock skew
+            between the camera and this host).
     """
 
-    def __init__(self, bundle: Bundle, *, max_age_s: float | None = None, locate=None):
+    def __init__(
+        self,
+        bundle: Bundle,
+        *,
+        max_age_s: float | None = None,
+        locate=None,
+        max_skew_s: float = MAX_CLOCK_SKEW_S,
+    ):
         self.bundle = bundle
         self.locate = locate or get_pipeline(bundle.kind)
         self.max_age_s = float(bundle.safety["max_age_s"] if max_age_s is None else max_age_s)
+        self.max_skew_s = float(max_skew_s)
         self.T_base_cam0 = bundle.transforms["T_base_cam0"]
 
     def pick_from_location(self, loc: dict) -> dict:
@@ -161,7 +175,8 @@ class Picker:
 
         Returns:
             dict: ``ok`` (bool), ``reason`` (None or why not: ``not_found: ...``, ``nan: ...``,
-            ``outside_envelope: ...``, ``stale_image: ...``), ``T_base_tool`` ((4, 4) list,
+            ``outside_envelope: ...``, ``tilted: ...``, ``stale_image: ...``,
+            ``future_image: ...``), ``T_base_tool`` ((4, 4) list,
             tool z down, m, base frame), ``p_base_m``, ``yaw_rad``, ``capture_time``,
             ``age_s``, ``objects_remaining`` (the pipeline's estimate, or the other segmented
             regions), ``locate`` (the pipeline's raw result).
@@ -171,6 +186,12 @@ class Picker:
                 raise InputError(f"the {name} image must be a uint8 (H, W) gray array")
         if left.shape != right.shape:
             raise InputError(f"left {left.shape} and right {right.shape} images differ in size")
+        want = tuple(self.bundle.cameras[0].imagersize)
+        if left.shape[::-1] != want:
+            raise InputError(
+                f"the images are {left.shape[::-1]} (W, H) but the bundle's camera 0 is"
+                f" calibrated for {want}; send full-size images of the calibrated cameras"
+            )
         loc = self.locate(
             left,
             right,
@@ -190,6 +211,12 @@ class Picker:
         if out["ok"] and not age <= self.max_age_s:
             out["ok"] = False
             out["reason"] = f"stale_image: age {age:.3f} s > max_age_s {self.max_age_s:g} s"
+        elif out["ok"] and not age >= -self.max_skew_s:
+            out["ok"] = False
+            out["reason"] = (
+                f"future_image: captured {-age:.3f} s in the future (more than the"
+                f" {self.max_skew_s:g} s clock skew allowed); check the camera's clock"
+            )
         return out
 
     def self_test(self, *, rtol: float = 1e-6) -> dict:
@@ -202,8 +229,6 @@ class Picker:
             dict ``{"ok": bool, "max_rel_err": float, "message": str}``.
         """
         g = self.bundle.golden
-        if g is None:
-            return {"ok": False, "max_rel_err": None, "message": "the bundle has no golden pair"}
         loc = self.locate(
             g["left"],
             g["right"],

@@ -124,9 +124,15 @@ def _marker_shapes(x0: float, y0: float, side: float, bits: np.ndarray) -> list:
     return shapes
 
 
+#: the largest raster ``render_target`` / ``raster_target`` make (pixels)
+MAX_RASTER_PX = 400_000_000
+
+
 def _check_options(dpi, margin_m):
     if not isinstance(dpi, int | float) or isinstance(dpi, bool) or not dpi > 0:
         raise TargetError(f"dpi must be a positive number, got {dpi!r}")
+    if not math.isfinite(dpi) or dpi > 4800:
+        raise TargetError(f"dpi must be at most 4800 (a printer's resolution), got {dpi!r}")
     if not isinstance(margin_m, int | float) or isinstance(margin_m, bool) or not margin_m >= 0:
         raise TargetError(f"margin_m must be a number of metres >= 0, got {margin_m!r}")
 
@@ -136,6 +142,15 @@ def _coverage(lo: float, hi: float, n: int) -> tuple[int, np.ndarray]:
     k0, k1 = max(int(math.floor(lo)), 0), min(int(math.ceil(hi)), n)
     k = np.arange(k0, k1, dtype=np.float64)
     return k0, np.clip(np.minimum(k + 1, hi) - np.maximum(k, lo), 0.0, 1.0)
+
+
+def _check_raster(width_m, height_m, ppm) -> None:
+    n = (width_m * ppm) * (height_m * ppm)
+    if n > MAX_RASTER_PX:
+        raise TargetError(
+            f"the raster would be {width_m * ppm:.0f} x {height_m * ppm:.0f} px, over the"
+            f" {MAX_RASTER_PX:.0e} px limit; lower --dpi or print the SVG / PDF instead"
+        )
 
 
 def _rasterize(width_m, height_m, shapes, ppm, band_rows: int = 512) -> np.ndarray:
@@ -210,6 +225,7 @@ def render_image(
     _check_options(dpi, margin_m)
     ppm = dpi / _INCH_M
     width_m, height_m, shapes, page_xy = _layout(t, float(margin_m))
+    _check_raster(width_m, height_m, ppm)
     return _rasterize(width_m, height_m, shapes, ppm), page_xy * ppm - 0.5
 
 
@@ -341,6 +357,7 @@ def render_target(
         )
     width_m, height_m, shapes, _ = _layout(t, float(margin_m))
     if ext == ".png":
+        _check_raster(width_m, height_m, dpi / _INCH_M)
         data = _png_bytes(_rasterize(width_m, height_m, shapes, dpi / _INCH_M), dpi)
     elif ext == ".svg":
         data = _svg_text(t, width_m, height_m, shapes).encode("utf-8")

@@ -218,6 +218,10 @@ def _is_number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
+#: the most points along one side of a target (cols, rows): bounds the memory a YAML can ask
+MAX_GRID = 1000
+
+
 def _check_values(t: Target) -> None:
     """Raise TargetError for the first value of ``t`` that makes no physical sense."""
     if not isinstance(t.name, str) or not t.name:
@@ -233,6 +237,11 @@ def _check_values(t: Target) -> None:
                 raise TargetError(f"field {key!r} must be 1 for an apriltag (one tag), got {v!r}")
         elif not isinstance(v, int) or isinstance(v, bool) or v < 2:
             raise TargetError(f"field {key!r} must be an integer >= 2, got {v!r}")
+        elif v > MAX_GRID:
+            raise TargetError(
+                f"field {key!r} is {v}; a target has at most {MAX_GRID} points along a side"
+                " (binjax.targets.MAX_GRID; raise it in code for a larger board)"
+            )
     if not _is_number(t.spacing_m) or t.spacing_m <= 0:
         raise TargetError(
             f"field 'spacing_m' must be a positive number of metres, got {t.spacing_m!r}"
