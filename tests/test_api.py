@@ -12,6 +12,7 @@ import pytest
 
 SUBPACKAGES = [
     "binjax.base",
+    "binjax.vision",
     "binjax.lie",
     "binjax.camera",
     "binjax.io",

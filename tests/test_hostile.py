@@ -109,16 +109,16 @@ def test_pick_runs_the_self_test_so_a_shifted_transform_gives_no_pose(tmp_path, 
 
 def test_a_keyed_bundle_needs_its_key(tmp_path, setup):
     key, other = b"k" * 32, b"o" * 32
-    src = _bundle(tmp_path / "b", setup, key=key)
-    assert read_bundle(src, key=key).kind == "blob_stereo"
+    src = _bundle(tmp_path / "b", setup, signing_key=key)
+    assert read_bundle(src, signing_key=key).kind == "blob_stereo"
     with pytest.raises(BundleError, match="signed with key .*pass that key"):
         read_bundle(src)
     with pytest.raises(BundleError, match="or this is not its key"):
-        read_bundle(src, key=other)
+        read_bundle(src, signing_key=other)
     # re-signing the tampered manifest without the key does not pass a keyed reader
     bad = _tamper(src, tmp_path / "t", _raise_z, resign=True)
     with pytest.raises(BundleError, match="not signed with a key, but a key was given"):
-        read_bundle(bad, key=key)
+        read_bundle(bad, signing_key=key)
 
 
 def test_force_never_deletes_the_inputs(tmp_path, capsys):

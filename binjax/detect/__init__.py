@@ -1,7 +1,9 @@
 """Target detection in images: chessboard, ChArUco, circle-grid and AprilTag points with OpenCV.
 
 ``detect`` returns a ``Detection``: pixel coordinates ``q`` (N, 2) (pixel-centre convention)
-and ``ids`` (N,) indexing ``target.points``, or a ``reason`` when the target was not found.
+and ``ids`` (N,) indexing ``target.points``, or a ``reason`` when the target was not found;
+``attempt`` names the detector attempt that found it (circle grids: OpenCV's default blob
+detector first, then wider fallbacks).
 """
 
 from ._detect import MIN_CHARUCO_CORNERS as MIN_CHARUCO_CORNERS

@@ -38,6 +38,13 @@ class Detection:
         q: (N, 2) float64 pixel coordinates, (0, 0) the centre of the top-left pixel (as cv2).
         ids: (N,) int64 indices into ``target.points``, one per row of ``q``.
         reason: why nothing was found, or None when the target was detected.
+        attempt: which of ``detect``'s attempts found the points (None when nothing was found,
+            or for a Detection made by hand):
+            circle grids ``"<blobs>[+clustering]/<dark|light>"``, ``<blobs>`` ``"default"``
+            (OpenCV's default SimpleBlobDetector) or ``"wide"`` (minArea 8 px), e.g.
+            ``"default/dark"``, ``"wide+clustering/light"``; chessboards
+            ``"findChessboardCorners"`` or ``"findChessboardCornersSB"``; ChArUco
+            ``"CharucoDetector"``; AprilTag ``"ArucoDetector"``.
     """
 
     name: str
@@ -46,6 +53,7 @@ class Detection:
     q: npt.ArrayLike
     ids: npt.ArrayLike
     reason: str | None = None
+    attempt: str | None = None
 
     def __post_init__(self):
         q = np.array(self.q, dtype=np.float64).reshape(-1, 2)
@@ -90,15 +98,17 @@ def _gray(image) -> np.ndarray:
 
 def _chessboard(gray, t: Target):
     size = (t.cols, t.rows)
+    attempt = "findChessboardCorners"
     found, corners = cv2.findChessboardCorners(gray, size, flags=_CHESSBOARD_FLAGS)
     if found:
         corners = cv2.cornerSubPix(gray, corners, _SUBPIX_WIN, _SUBPIX_ZERO, _SUBPIX_CRITERIA)
     else:
         # The sector-based detector is already sub-pixel accurate: no cornerSubPix after it.
+        attempt = "findChessboardCornersSB"
         found, corners = cv2.findChessboardCornersSB(gray, size, flags=_CHESSBOARD_SB_FLAGS)
     if not found or corners is None or len(corners) != t.cols * t.rows:
         return None, f"chessboard {t.cols}x{t.rows} not found"
-    return (corners.reshape(-1, 2), np.arange(t.cols * t.rows)), None
+    return (corners.reshape(-1, 2), np.arange(t.cols * t.rows), attempt), None
 
 
 def _charuco(gray, t: Target):
@@ -114,27 +124,71 @@ def _charuco(gray, t: Target):
         )
     ids = ids.reshape(-1).astype(np.int64)
     order = np.argsort(ids, kind="stable")
-    return (corners.reshape(-1, 2)[order], ids[order]), None
+    return (corners.reshape(-1, 2)[order], ids[order], "CharucoDetector"), None
 
 
-def _blob_detector(gray, t: Target):
+# Circle grids. A view is tried with OpenCV's default cv2.SimpleBlobDetector (minArea 25 px,
+# maxArea 5000 px: what plain cv2.findCirclesGrid uses) first. The wide detector (minArea 8 px,
+# maxArea up to half a grid cell) is only a fallback: for circles under ~6 px across or over
+# ~80 px, its small-area floor also lets in specks of 2-4 px (dust, print texture) that break
+# findCirclesGrid's grid search, or get merged into a circle's centre.
+_WIDE_MIN_AREA_PX = 8.0
+_DEFAULT_MAX_AREA_PX = 5000.0
+# findCirclesGrid attempts in order: (name, wide blob detector?, extra flags).
+_CIRCLE_ATTEMPTS = (("default", False, 0), ("wide", True, 0))
+# Asymmetric grids only, after those: the blobs' hierarchical clustering into the grid, which
+# survives some views (strong tilt, big circles) where the grid search fails. Not for symmetric
+# grids: there it numbers the points in another order than the grid search (and target.points).
+_ASYMMETRIC_EXTRA_ATTEMPTS = (
+    ("default+clustering", False, cv2.CALIB_CB_CLUSTERING),
+    ("wide+clustering", True, cv2.CALIB_CB_CLUSTERING),
+)
+
+
+def _wide_blob_detector(gray: np.ndarray, t: Target) -> cv2.SimpleBlobDetector:
+    """A SimpleBlobDetector for a (H, W) image: OpenCV's defaults but minArea 8 px and maxArea
+    max(5000 px, half a grid cell = H W / (2 cols rows) px): small and close-up circles."""
     params = cv2.SimpleBlobDetector_Params()
-    params.minArea = 8.0
-    # OpenCV's default maxArea (5000 px) misses big circles in close-ups.
-    params.maxArea = max(5000.0, 0.5 * gray.size / (t.cols * t.rows))
+    params.minArea = _WIDE_MIN_AREA_PX
+    params.maxArea = max(_DEFAULT_MAX_AREA_PX, 0.5 * gray.size / (t.cols * t.rows))
     return cv2.SimpleBlobDetector_create(params)
+
+
+def _mirrored(q: np.ndarray, cols: int, rows: int) -> bool:
+    """True when grid points q (rows * cols, 2) px, row by row, run the other way round from
+    ``target.points`` (x right, y down): the signed area of the corner quadrilateral (first
+    point, end of the first row, last point, start of the last row) is negative. A target seen
+    from its front never is, through any perspective and lens distortion."""
+    c = q[[0, cols - 1, rows * cols - 1, (rows - 1) * cols]]
+    return float(np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1])) < 0
 
 
 def _circles(gray, t: Target):
     symmetric = t.kind == "circles"
-    flags = cv2.CALIB_CB_SYMMETRIC_GRID if symmetric else cv2.CALIB_CB_ASYMMETRIC_GRID
-    blobs = _blob_detector(gray, t)
-    for img in (gray, 255 - gray):  # dark circles on light, then light on dark
-        found, centers = cv2.findCirclesGrid(img, (t.cols, t.rows), flags=flags, blobDetector=blobs)
-        if found and centers is not None and len(centers) == t.cols * t.rows:
-            return (centers.reshape(-1, 2), np.arange(t.cols * t.rows)), None
+    grid = cv2.CALIB_CB_SYMMETRIC_GRID if symmetric else cv2.CALIB_CB_ASYMMETRIC_GRID
+    attempts = _CIRCLE_ATTEMPTS + (() if symmetric else _ASYMMETRIC_EXTRA_ATTEMPTS)
+    wide = _wide_blob_detector(gray, t)
+    n = t.cols * t.rows
+    for attempt, use_wide, extra in attempts:
+        kwargs = {"blobDetector": wide} if use_wide else {}  # none: OpenCV's default detector
+        for polarity, img in (("dark", gray), ("light", 255 - gray)):  # circles darker / lighter
+            found, centers = cv2.findCirclesGrid(
+                img, (t.cols, t.rows), flags=grid | extra, **kwargs
+            )
+            if found and centers is not None and len(centers) == n:
+                q = centers.reshape(-1, 2)
+                if symmetric and _mirrored(q, t.cols, t.rows):
+                    # findCirclesGrid numbers a symmetric grid turned 50-130 degrees in the image
+                    # mirror-wise (seen with OpenCV 5.1: opencv#25258 transposes a rotated grid);
+                    # reversing the rows gives the target's own numbering (or its 180-degree turn).
+                    q = q.reshape(t.rows, t.cols, 2)[::-1].reshape(-1, 2)
+                return (q, np.arange(n), f"{attempt}/{polarity}"), None
     what = "symmetric circle grid" if symmetric else "asymmetric circle grid"
-    return None, f"{what} {t.cols}x{t.rows} not found (tried dark and light circles)"
+    tried = ", ".join(a[0] for a in attempts)
+    return None, (
+        f"{what} {t.cols}x{t.rows} not found (tried dark and light circles; blob detectors: "
+        f"{tried})"
+    )
 
 
 def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -228,7 +282,7 @@ def _apriltag(gray, t: Target):
     refined = _tag_edge_refine(gray, q, dictionary.markerSize + 2)
     if refined is not None and np.linalg.norm(refined - q, axis=1).max() <= _TAG_EDGE_MAX_SHIFT_PX:
         q = refined
-    return (q, np.arange(4)), None
+    return (q, np.arange(4), "ArucoDetector"), None
 
 
 def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") -> Detection:
@@ -240,7 +294,14 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
     stereo_calib sample), else ``cv2.findChessboardCornersSB``; all corners or nothing.
     ChArUco: ``cv2.aruco.CharucoDetector``; partial boards count when at least
     ``MIN_CHARUCO_CORNERS`` corners are found, ids sorted. Circle grids: ``cv2.findCirclesGrid``
-    on the image, then on its negative (light circles on dark). apriltag:
+    with OpenCV's default ``SimpleBlobDetector`` (minArea 25 px, maxArea 5000 px: exactly plain
+    ``cv2.findCirclesGrid``), then only if that fails with a wide one (minArea 8 px, maxArea
+    max(5000 px, half a grid cell): circles under ~6 px or over ~80 px across, at the risk of
+    letting in 2-4 px specks), then for asymmetric grids ``CALIB_CB_CLUSTERING`` with each;
+    every attempt on the image, then on its negative (light circles on dark). The centres are
+    the blob centres (no further refinement); ``Detection.attempt`` says which attempt found
+    them. A symmetric grid that findCirclesGrid numbers mirror-wise (the grid turned about
+    50-130 degrees in the image) gets its rows reversed. apriltag:
     ``cv2.aruco.ArucoDetector`` with the family's ``DICT_APRILTAG_*`` dictionary and
     ``CORNER_REFINE_SUBPIX`` (window 11 px, 0.01 px), the tag ``tag_id`` picked (ids 0..3 =
     ``target.points``: top-left, top-right, bottom-right, bottom-left of the upright tag, so a
@@ -266,8 +327,8 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
         found, reason = None, f"{t.kind} detection not supported yet"
     if found is None:
         return _failed(name, size, reason)
-    q, ids = found
-    return Detection(name, size, q.astype(np.float64), ids, None)
+    q, ids, attempt = found
+    return Detection(name, size, q.astype(np.float64), ids, None, attempt)
 
 
 def _read_gray(path: Path) -> np.ndarray | None:

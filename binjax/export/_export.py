@@ -115,7 +115,7 @@ def write_bundle(
     safety: dict,
     weights: dict | None = None,
     golden: dict | None = None,
-    key: bytes | None = None,
+    signing_key: bytes | None = None,
     force: bool = False,
     inputs=(),
 ) -> Path:
@@ -146,7 +146,7 @@ def write_bundle(
             ``"locate"`` (the JAX pipeline's result on them) or ``"expected"`` (a dict with
             ``T_base_tool``, None for a pair that must give no pick). Required: the runtime
             self-tests on it before its first pose.
-        key: the plant's signing key (``binjax.runtime.load_key``): ``manifest.sig`` is then
+        signing_key: the plant's key (``binjax.runtime.load_key``): ``manifest.sig`` is then
             an HMAC-SHA256 that only holders of the key can make; None: a plain sha256.
         force: replace an existing non-empty ``out`` that is a bundle (never anything else).
         inputs: paths the bundle is made from; an ``out`` that is, holds or lies inside one
@@ -270,7 +270,9 @@ def write_bundle(
     manifest["safety"] = json.loads(json.dumps(manifest["safety"], default=_jsonable))
     validate_manifest(manifest, source=f"bundle {out}")
     files[MANIFEST] = (json.dumps(manifest, indent=2) + "\n").encode()
-    files[SIGNATURE] = (json.dumps(sign_manifest(manifest, key), indent=2) + "\n").encode()
+    files[SIGNATURE] = (
+        json.dumps(sign_manifest(manifest, signing_key=signing_key), indent=2) + "\n"
+    ).encode()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -284,7 +286,7 @@ def write_bundle(
             for k, v in files.items():
                 (target / k).parent.mkdir(parents=True, exist_ok=True)
                 (target / k).write_bytes(v)
-        read_bundle(target, key=key)  # it reads back (signature, checksums, golden) first
+        read_bundle(target, signing_key=signing_key)  # it reads back whole before it is placed
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
         target.rename(out)
@@ -378,7 +380,7 @@ def export_from_run(
     overrides: dict | None = None,
     cameras_from: str | os.PathLike | None = None,
     golden_pair: tuple | None = None,
-    key: bytes | None = None,
+    signing_key: bytes | None = None,
     force: bool = False,
 ) -> Path:
     """Export a bundle from what ``binjax reproduce``, ``calibrate`` or ``handeye`` wrote.
@@ -402,7 +404,7 @@ def export_from_run(
             not among ``run_dirs`` (e.g. a ``binjax calibrate`` output).
         golden_pair: ``(left, right)`` uint8 images of the cameras, the self-test pair when
             no ``export.json`` gives one (its expected pick: the runtime's own at export).
-        key: the plant's signing key (``write_bundle``).
+        signing_key: the plant's key (``write_bundle``).
         force: replace an existing ``out``.
 
     Returns:
@@ -487,7 +489,7 @@ def export_from_run(
         safety=spec["safety"],
         weights=weights,
         golden=golden,
-        key=key,
+        signing_key=signing_key,
         force=force,
         inputs=[*dirs] + ([cameras_from] if cameras_from is not None else []),
     )

@@ -88,23 +88,24 @@ def load_key(path: str | os.PathLike) -> bytes:
     return key
 
 
-def sign_manifest(manifest: dict, key: bytes | None = None) -> dict:
+def sign_manifest(manifest: dict, *, signing_key: bytes | None = None) -> dict:
     """``manifest.sig``'s content: ``{"algorithm": "sha256", "digest"}`` of the canonical
-    manifest, or ``{"algorithm": "hmac-sha256", "key_id", "digest"}`` with ``key``
+    manifest, or ``{"algorithm": "hmac-sha256", "key_id", "digest"}`` with ``signing_key``
     (``key_id``: the first 16 hex digits of the key's sha256, to name the key needed)."""
     body = canonical_manifest(manifest)
-    if key is None:
+    if signing_key is None:
         return {"algorithm": "sha256", "digest": sha256_hex(body)}
     return {
         "algorithm": "hmac-sha256",
-        "key_id": sha256_hex(key)[:16],
-        "digest": hmac.new(key, body, hashlib.sha256).hexdigest(),
+        "key_id": sha256_hex(signing_key)[:16],
+        "digest": hmac.new(signing_key, body, hashlib.sha256).hexdigest(),
     }
 
 
-def check_signature(manifest: dict, sig_bytes: bytes | None, *, key: bytes | None,
-                    source: str) -> None:  # fmt: skip
-    """Raise BundleError unless ``manifest.sig`` matches the manifest (and ``key``).
+def check_signature(
+    manifest: dict, sig_bytes: bytes | None, *, signing_key: bytes | None, source: str
+) -> None:
+    """Raise BundleError unless ``manifest.sig`` matches the manifest (and ``signing_key``).
 
     A bundle signed with a key needs that key; with a key given, an unsigned bundle is
     refused (the plant asked for signed bundles).
@@ -118,6 +119,7 @@ def check_signature(manifest: dict, sig_bytes: bytes | None, *, key: bytes | Non
         algorithm, digest = sig["algorithm"], sig["digest"]
     except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
         raise BundleError(f"{source}: {SIGNATURE} is not a binjax signature ({err!r:.80})") from err
+    key = signing_key
     if algorithm == "hmac-sha256" and key is None:
         raise BundleError(
             f"{source} is signed with key {sig.get('key_id')!r}; pass that key (--key-file)"
@@ -129,7 +131,7 @@ def check_signature(manifest: dict, sig_bytes: bytes | None, *, key: bytes | Non
         )
     if algorithm not in ("sha256", "hmac-sha256"):
         raise BundleError(f"{source}: {SIGNATURE} algorithm {algorithm!r} is not known")
-    want = sign_manifest(manifest, key)["digest"]
+    want = sign_manifest(manifest, signing_key=key)["digest"]
     if not isinstance(digest, str) or not hmac.compare_digest(digest, want):
         raise BundleError(
             f"{source}: manifest.json does not match its {SIGNATURE} (the manifest was changed"
@@ -431,19 +433,19 @@ def load_weights_npz(data: bytes, *, source: str = "weights") -> dict:
     return out
 
 
-def read_bundle(path: str | os.PathLike, *, key: bytes | None = None) -> Bundle:
+def read_bundle(path: str | os.PathLike, *, signing_key: bytes | None = None) -> Bundle:
     """Read and verify a bundle directory or ``.zip`` (numpy + OpenCV only).
 
     Checks, in order: the size limit and no symlinks; ``manifest.json`` is JSON; its
     ``schema_version`` major equals this reader's; ``manifest.sig`` matches the canonical
-    manifest (HMAC with ``key`` when the bundle was signed with one); every field (the first
+    manifest (HMAC with ``signing_key`` when the bundle was signed with one); every field (the first
     bad one is named); every listed file exists and its sha256 matches; no file is unlisted;
     the camera files, weights and golden pair parse, and the golden images have camera 0's
     size; camera 1's ``rt_cam_ref`` agrees with ``transforms.T_cam1_cam0``.
 
     Args:
         path: the bundle directory or ``.zip``.
-        key: the plant's signing key (``load_key``) when bundles are signed; None accepts
+        signing_key: the plant's key (``load_key``) when bundles are signed; None accepts
             only bundles signed without a key.
 
     Returns:
@@ -463,7 +465,7 @@ def read_bundle(path: str | os.PathLike, *, key: bytes | None = None) -> Bundle:
         raise BundleError(f"{source}: {MANIFEST} is not valid JSON ({err})") from err
     if isinstance(manifest, dict):
         _check_major(manifest, source)
-    check_signature(manifest, files.get(SIGNATURE), key=key, source=source)
+    check_signature(manifest, files.get(SIGNATURE), signing_key=signing_key, source=source)
     parsed = validate_manifest(manifest, source=source)
     listed = manifest["files"]
     for name, digest in listed.items():

@@ -201,7 +201,7 @@ def match_regions(labels: np.ndarray, q_left: np.ndarray, ok: np.ndarray) -> np.
     return np.where(np.asarray(ok, bool), labels[ij[:, 1], ij[:, 0]] - 1, -1)
 
 
-def plane_draws(seed: int, k: int, n: int = N_HYPOTHESES) -> np.ndarray:
+def plane_draws(seed: int, k: int, *, n: int = N_HYPOTHESES) -> np.ndarray:
     """(n, 3) float64 uniform [0, 1) draws choosing candidate k's RANSAC triples."""
     return np.random.default_rng([int(seed), int(k)]).random((int(n), 3))
 
