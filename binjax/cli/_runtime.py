@@ -4,7 +4,10 @@
 ``export`` does.
 """
 
+import argparse
 import json
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -57,11 +60,24 @@ def _export(args) -> int:
         overrides=overrides,
         cameras_from=args.cameras,
         golden_pair=golden,
-        key=_key(args),
+        signing_key=_key(args),
         force=args.force,
     )
     print(f"wrote {out}")
     return 0
+
+
+def _max_age(text: str | None) -> float | None:
+    """``--max-age``: None (the bundle's), or seconds > 0 (``inf`` to replay recordings)."""
+    if text is None:
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not v > 0:
+        raise InputError(f"--max-age must be a number of seconds > 0 or 'inf', got {text!r}")
+    return v
 
 
 def _key(args) -> bytes | None:
@@ -75,13 +91,8 @@ def _picker(args, *, self_test: bool = True):
     InputError: no pose is computed from a bundle that fails it)."""
     from ..runtime import Picker, read_bundle
 
-    try:
-        max_age = None if args.max_age is None else float(args.max_age)
-    except ValueError as err:
-        raise InputError(
-            f"--max-age must be a number of seconds or 'inf', got {args.max_age!r}"
-        ) from err
-    picker = Picker(read_bundle(args.bundle, key=_key(args)), max_age_s=max_age)
+    max_age = _max_age(args.max_age)
+    picker = Picker(read_bundle(args.bundle, signing_key=_key(args)), max_age_s=max_age)
     if self_test:
         st = picker.self_test()
         if not st["ok"]:
@@ -117,22 +128,52 @@ def _pick(args) -> int:
     return 0 if pick["ok"] else 1
 
 
+def _token(args) -> str | None:
+    """The shared secret: ``--token``, else ``--token-file``, else ``$BINJAX_TOKEN``, else None."""
+    if args.token is not None:
+        if not args.token:
+            raise InputError("--token is empty; pass the shared secret (or use --token-file)")
+        return args.token
+    if args.token_file is not None:
+        try:
+            tok = Path(args.token_file).read_text().strip()
+        except (OSError, UnicodeDecodeError) as err:
+            why = getattr(err, "strerror", None) or "not UTF-8 text"
+            raise InputError(
+                f"--token-file {args.token_file}: cannot read it ({why}); pass a readable file"
+                " holding the shared secret"
+            ) from err
+        if not tok:
+            raise InputError(f"--token-file {args.token_file} is empty; write the secret into it")
+        return tok
+    return os.environ.get("BINJAX_TOKEN", "").strip() or None
+
+
 def _serve(args) -> int:
     from ..runtime import DirectorySource, PickServer, PickService
 
-    picker = _picker(args)
-    if picker.bundle.golden is not None:
-        st = picker.self_test()
-        if not st["ok"]:
-            raise InputError(f"the bundle's golden pair fails its self-test: {st['message']}")
+    # the cheap checks first: nothing is loaded or started before them
+    _max_age(args.max_age)
+    token = _token(args)
+    if args.state:
+        PickService.check_journal(args.state)
+    picker = _picker(args)  # runs the bundle's self-test
     source = DirectorySource(picker, args.images, replay=args.replay)
     service = PickService(source, max_age_s=picker.max_age_s, journal=args.state)
     srv = PickServer(
-        service, host=args.host, port=args.port, token=args.token, idle_timeout_s=args.idle_timeout
+        service,
+        host=args.host,
+        port=args.port,
+        token=token,
+        idle_timeout_s=args.idle_timeout,
+        auth_timeout_s=args.auth_timeout,
     ).start()
     host, port = srv.address
     print(f"binjax serve: listening on {host}:{port} (Ctrl-C stops)", file=sys.stderr, flush=True)
-    srv.serve_forever()
+    try:
+        srv.serve_forever()
+    finally:
+        service.close()
     return 0
 
 
@@ -140,6 +181,7 @@ def _robot_sim(args) -> int:
     from ..runtime import RobotSim, load_truth
 
     host, port = _hostport(args.connect)
+    token = _token(args)
     truth = load_truth(args.bin_from)
     sim = RobotSim(
         host,
@@ -147,7 +189,7 @@ def _robot_sim(args) -> int:
         truth=truth,
         robot=args.robot,
         pose_format=args.pose_format,
-        token=args.token,
+        token=token,
         misbehave=args.misbehave or (),
         every=args.every,
     )
@@ -166,6 +208,81 @@ def _robot_sim(args) -> int:
     if args.log:
         Path(args.log).write_text(json.dumps(res, indent=1) + "\n")
     return 0 if not res["anomalies"] and not res["duplicates"] else 1
+
+
+# -- argparse types of serve / robot-sim: a bad value is one line on stderr, exit status 2 --
+def _port_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a port number; use 0-65535 (0: any free port)"
+        ) from None
+    if not 0 <= n <= 65535:
+        raise argparse.ArgumentTypeError(f"{n} is out of range; use 0-65535 (0: any free port)")
+    return n
+
+
+def _seconds_arg(*, allow_inf: bool = False, allow_zero: bool = False):
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            x = math.nan
+        if (
+            math.isnan(x)
+            or x < 0
+            or (x == 0 and not allow_zero)
+            or (x == math.inf and not allow_inf)
+        ):
+            what = "> 0" if not allow_zero else ">= 0"
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a time in seconds; use a number {what}"
+                + (" or 'inf'" if allow_inf else "")
+            )
+        return x
+
+    parse.__name__ = "seconds"
+    return parse
+
+
+def _count_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a count; use an integer >= 1")
+    return n
+
+
+def _hostport_arg(text: str) -> str:
+    try:
+        _, port = _hostport(text)
+    except InputError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port {port} in {text!r} is out of range; use 1-65535")
+    return text
+
+
+def _one_line_errors(parser) -> None:
+    """Make ``parser`` report a bad option in one stderr line (no usage block), status 2."""
+
+    def error(message: str):
+        parser.exit(2, f"{parser.prog}: error: {message} (see {parser.prog} --help)\n")
+
+    parser.error = error
+
+
+def _token_options(parser, what: str) -> None:
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--token", help=f"{what} (visible in ps: prefer --token-file or $BINJAX_TOKEN)")
+    g.add_argument(
+        "--token-file",
+        metavar="PATH",
+        help="read the shared secret from this file (surrounding whitespace stripped)",
+    )
 
 
 def add_runtime_parsers(subparsers) -> None:
@@ -233,26 +350,42 @@ def add_runtime_parsers(subparsers) -> None:
     p.set_defaults(func=_pick, uses_jax=False)
 
     s = subparsers.add_parser("serve", help="serve picks to a robot that connects (TCP)")
+    _one_line_errors(s)
     common(s)
     s.add_argument("--host", default="127.0.0.1", help="interface (default 127.0.0.1)")
-    s.add_argument("--port", type=int, required=True)
+    s.add_argument("--port", type=_port_arg, required=True, help="TCP port, 0-65535 (0: any)")
     s.add_argument("--images", required=True, help="directory of NAME-left.png / NAME-right.png")
-    s.add_argument("--token", help="shared secret (required when --host is not loopback)")
-    s.add_argument("--state", help="journal file: survive restarts without losing picks")
+    _token_options(s, "shared secret (required when --host is not loopback)")
+    s.add_argument(
+        "--state",
+        help="journal file: survive restarts without losing picks (its folder must exist)",
+    )
     s.add_argument(
         "--replay", action="store_true", help="recorded images: capture time = when a pair is read"
     )
-    s.add_argument("--idle-timeout", type=float, default=30.0, help="s (default 30)")
+    s.add_argument("--idle-timeout", type=_seconds_arg(), default=30.0, help="s (default 30)")
+    s.add_argument(
+        "--auth-timeout",
+        type=_seconds_arg(),
+        default=5.0,
+        help="with a token: close a connection without a good HELLO after this (s, default 5)",
+    )
     s.set_defaults(func=_serve, uses_jax=False)
 
     r = subparsers.add_parser("robot-sim", help="a simulated robot client on the link")
-    r.add_argument("--connect", required=True, metavar="HOST:PORT")
+    _one_line_errors(r)
+    r.add_argument("--connect", required=True, metavar="HOST:PORT", type=_hostport_arg)
     r.add_argument("--bin-from", required=True, help="a binjax synth bin directory (truth.json)")
     r.add_argument("--robot", default="sim")
     r.add_argument("--pose-format", default="mm_zyz_deg", choices=POSE_FORMATS)
-    r.add_argument("--token")
-    r.add_argument("--n", type=int, help="stop after this many picks")
-    r.add_argument("--idle", type=float, default=2.0, help="stop after this long without picks")
+    _token_options(r, "the shared secret sent in HELLO")
+    r.add_argument("--n", type=_count_arg, help="stop after this many picks")
+    r.add_argument(
+        "--idle",
+        type=_seconds_arg(allow_zero=True),
+        default=2.0,
+        help="stop after this long without picks (s)",
+    )
     r.add_argument(
         "--misbehave",
         action="append",
@@ -265,6 +398,6 @@ def add_runtime_parsers(subparsers) -> None:
             "oversized",
         ),
     )
-    r.add_argument("--every", type=int, default=3, help="misbehave every N-th request")
+    r.add_argument("--every", type=_count_arg, default=3, help="misbehave every N-th request")
     r.add_argument("--log", help="write every pick and its check as JSON here")
     r.set_defaults(func=_robot_sim, uses_jax=False)

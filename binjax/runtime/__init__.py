@@ -24,6 +24,8 @@ from ._camera_np import parse_cameramodel as parse_cameramodel
 from ._camera_np import parse_opencv_yaml as parse_opencv_yaml
 from ._camera_np import project_np as project_np
 from ._camera_np import unproject_to_depth_np as unproject_to_depth_np
+from ._journal import Journal as Journal
+from ._journal import JournalError as JournalError
 from ._link import PROTOCOL_VERSION as PROTOCOL_VERSION
 from ._link import PickServer as PickServer
 from ._link import PickService as PickService
@@ -64,6 +66,8 @@ __all__ = [
     "parse_opencv_yaml",
     "project_np",
     "unproject_to_depth_np",
+    "Journal",
+    "JournalError",
     "PROTOCOL_VERSION",
     "PickServer",
     "PickService",
