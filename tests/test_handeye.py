@@ -309,6 +309,8 @@ def test_scara_degenerate_direction_is_reported(mode):
     msg = str(err.value)
     assert f"translation z of {nH}" in msg and f"translation z of {nG}" in msg
     assert "--target-height" in msg and "--touch-off" in msg
+    # one sentence for a user: no Python keyword arguments, no "leaves ... trades ... unobservable"
+    assert "target_height_m" not in msg and "=:" not in msg and "unobservable" not in msg
 
 
 def test_scara_recovered_with_a_known_target_height():
@@ -410,7 +412,9 @@ def test_export_reads_handeye_reports_new_and_old_keys(tmp_path, key):
         "safety": setup["safety"],
         "transforms": {"T_base_flange": setup["T_base_flange"].tolist()},
     }
-    b = read_bundle(export_from_run([cal, he], tmp_path / "b", overrides=overrides))
+    blank = np.zeros((480, 640), np.uint8)  # the self-test pair: it must give no pick
+    b = read_bundle(export_from_run([cal, he], tmp_path / "b", overrides=overrides,
+                                    golden_pair=(blank, blank)))  # fmt: skip
     assert b.manifest["mount"] == mount
     np.testing.assert_allclose(b.transforms[f"T_{mount}_cam0"], T, atol=1e-12)
 

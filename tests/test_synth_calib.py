@@ -298,6 +298,7 @@ def test_same_seed_same_bytes_and_files_feed_the_readers(tmp_path):
     names = sorted(p.name for p in a.iterdir())
     assert names == sorted(p.name for p in b.iterdir())
     assert names == [
+        ".binjax-output",  # the marker that lets --force replace this folder
         "0000-flange.txt", "0000-left.png", "0000-right.png", "0001-flange.txt",
         "0001-left.png", "0001-right.png", "camera-0.cameramodel", "camera-1.cameramodel",
         "truth.json",

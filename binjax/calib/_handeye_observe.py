@@ -16,16 +16,14 @@ from ._handeye_frames import _FRAMES
 
 _MEASUREMENT_HELP = {
     "eye-in-hand": (
-        "supply the target's height: --target-height M (target_height_m=: z of the target"
-        " origin in the robot base frame, m) or a touch-off point: --touch-off TX TY TZ BX BY"
-        " BZ (touch_off=: a target point, target frame, m, and where the robot touched it in"
-        " the base frame, m)"
+        "add one measurement: the height of the target's origin in the robot base frame"
+        " (--target-height M), or a touch-off point (--touch-off TX TY TZ BX BY BZ: a point"
+        " in the target frame and where the robot touched it in the base frame, m)"
     ),
     "eye-to-hand": (
-        "supply the target's offset along the flange: --target-height M (target_height_m=:"
-        " z of the target origin in the flange frame, m) or a touch-off point: --touch-off TX"
-        " TY TZ FX FY FZ (touch_off=: a target point, target frame, m, and its position in"
-        " the flange frame, m)"
+        "add one measurement: the target origin's offset along the flange's z axis"
+        " (--target-height M), or a touch-off point (--touch-off TX TY TZ FX FY FZ: a point"
+        " in the target frame and its position in the flange frame, m)"
     ),
 }
 _MEASUREMENT_KEYS = ("target_height_m", "touch_off")
@@ -101,13 +99,14 @@ def _check_observability(
         what = "; ".join(_describe(v, vs, names, 0.0)["description"] for v, vs in still)
         if measurements:
             raise InputError(
-                f"the robot's motion leaves {what} unobservable even with the measurement"
-                " given; move the robot about more than one rotation axis or "
+                f"the views cannot determine the hand-eye transform even with the measurement"
+                f" given ({what}); move the robot about more than one rotation axis, or "
                 + _MEASUREMENT_HELP[mode]
             )
         raise InputError(
-            f"the robot's motion leaves {what} unobservable (all rotations about one axis:"
-            " planar / SCARA motion); " + _MEASUREMENT_HELP[mode]
+            f"the views cannot determine the hand-eye transform ({what}): every rotation of"
+            " the robot is about one axis, as with planar or SCARA motion; "
+            + _MEASUREMENT_HELP[mode]
         )
     for u in unobservable:
         u["resolved_by"] = [k for k in _MEASUREMENT_KEYS if k in measurements]
