@@ -110,18 +110,13 @@ def _stereo_plane_case():
     import jax
 
     from binjax.experiments._hema_export import safety_envelope
-    from binjax.experiments.dualarm import Cell, render
+    from binjax.experiments.dualarm import render, true_cell
     from binjax.experiments.dualarm._export import MAP_NAMES, MAX_TILT_RAD, pipeline_config
     from binjax.pick import LocateOptions, locate_top_face
-    from binjax.stereo import rectification_maps, rectify
-    from binjax.synth import bin_002, dualarm_pile, rig
+    from binjax.synth import bin_002, dualarm_pile
 
-    r = rig("dualarm")
-    cams = list(r.cameras)
-    rect = rectify(cams[0], cams[1])
-    maps = tuple(tuple(np.asarray(a, np.float32) for a in m)
-                 for m in rectification_maps(cams[0], cams[1], rect))  # fmt: skip
-    cell = Cell(r, cams, rect, maps, np.asarray(r.T_mount_cam0, np.float64), {})
+    cell = true_cell()
+    cams, rect, maps = cell.cameras, cell.rectified, cell.maps
     opt = LocateOptions(depth_range_m=(0.70, 0.90))
     frame = render(jax.random.key(20), dualarm_pile(jax.random.key(10), n_objects=10), cell,
                    light="ring_polarised")  # fmt: skip

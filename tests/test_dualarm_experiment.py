@@ -121,7 +121,7 @@ def test_uncovered_fraction_tells_a_free_object_from_a_covered_one():
 
     lone = dualarm_pile(jax.random.key(3), n_objects=1)
     stack = dualarm_pile(jax.random.key(5), n_objects=2, overlap=1.0)
-    c = _true_cell()
+    c = dualarm.true_cell()
     fr = render(jax.random.key(0), lone, c, light="ring")
     assert 0.95 <= uncovered_fraction(c, lone, fr, 0) <= 1.05
     fr = render(jax.random.key(0), stack, c, light="ring")
@@ -129,15 +129,6 @@ def test_uncovered_fraction_tells_a_free_object_from_a_covered_one():
     low, high = int(np.argmin(z)), int(np.argmax(z))
     assert uncovered_fraction(c, stack, fr, low) < 0.9
     assert uncovered_fraction(c, stack, fr, high) >= 0.9
-
-
-def _true_cell():
-    """A Cell of the true rig (rendering and truth only: no calibration needed)."""
-    from binjax.experiments.dualarm import Cell
-    from binjax.synth import rig
-
-    r = rig("dualarm")
-    return Cell(r, list(r.cameras), None, None, np.asarray(r.T_mount_cam0), {})
 
 
 def test_bad_config_is_one_error_before_any_work():

@@ -17,14 +17,13 @@ import pytest
 
 from binjax.errors import InputError
 from binjax.experiments._hema_export import safety_envelope
-from binjax.experiments.dualarm import Cell, locate, render
+from binjax.experiments.dualarm import locate, render, true_cell
 from binjax.experiments.dualarm._export import MAP_NAMES, MAX_TILT_RAD, pipeline_config
 from binjax.export import write_bundle
 from binjax.export._demo import blank_golden
 from binjax.pick import LocateOptions
 from binjax.runtime import Picker, check_envelope, read_bundle
-from binjax.stereo import rectification_maps, rectify
-from binjax.synth import bin_002, dualarm_pile, rig
+from binjax.synth import bin_002, dualarm_pile
 
 
 def _rel(a, b) -> float:
@@ -34,12 +33,7 @@ def _rel(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def world():
-    r = rig("dualarm")
-    cams = list(r.cameras)
-    rect = rectify(cams[0], cams[1])
-    maps = tuple(tuple(np.asarray(a, np.float32) for a in m)
-                 for m in rectification_maps(cams[0], cams[1], rect))  # fmt: skip
-    cell = Cell(r, cams, rect, maps, np.asarray(r.T_mount_cam0, np.float64), {})
+    cell = true_cell()
     frames = []
     for i in range(3):
         scene = dualarm_pile(jax.random.key(10 + i), n_objects=10)

@@ -66,6 +66,7 @@ from ._cell import calibrate_cell as calibrate_cell
 from ._cell import judge as judge
 from ._cell import locate as locate
 from ._cell import render as render
+from ._cell import true_cell as true_cell
 from ._export import run_files
 from ._report import (
     check_claims,
@@ -166,4 +167,4 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
 
 
 __all__ = ["CLAIMS", "Cell", "Claims", "Config", "NAME", "PAPER", "QUICK", "QUICK_CLAIMS",
-           "calibrate_cell", "judge", "locate", "render", "run"]  # fmt: skip
+           "calibrate_cell", "judge", "locate", "render", "run", "true_cell"]  # fmt: skip

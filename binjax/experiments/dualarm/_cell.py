@@ -96,6 +96,18 @@ def calibrate_cell(key, cfg: Config) -> Cell:
     return Cell(truth, list(cal.cameras), rect, maps, T_est, summary)
 
 
+def true_cell() -> Cell:
+    """The cell as the truth has it (no calibration): the true ``rig("dualarm")``, its
+    rectification and maps, ``T_base_cam0`` of the rig. For tests and benchmarks that need
+    the world's geometry without the calibration's error or cost."""
+    truth = rig("dualarm")
+    cams = list(truth.cameras)
+    rect = rectify(cams[0], cams[1])
+    maps = tuple(tuple(np.asarray(a, np.float32) for a in m)
+                 for m in rectification_maps(cams[0], cams[1], rect))  # fmt: skip
+    return Cell(truth, cams, rect, maps, np.asarray(truth.T_mount_cam0, np.float64), {})
+
+
 def render(key, scene, cell: Cell, *, light: str, supersample: int = 1):
     """One stereo frame of ``scene`` by the true rig (``render_supersampled`` when
     ``supersample`` > 1), computed before it returns."""
