@@ -242,6 +242,10 @@ def test_a_symlink_out_of_the_bundle_is_not_followed(tmp_path, setup):
         (["pick", "--bundle", "{tmp}/b", "--left", "{tmp}/l.png", "--right", "{tmp}/l.png",
           "--max-age", "abc"], "--max-age must be a number"),
         (["synth", "bin", "--height", "nan", "--out", "{tmp}/s"], "the height must be in"),
+        (["pick", "--bundle", "{tmp}/b", "--left", "{tmp}/l.png", "--right", "{tmp}/l.png",
+          "--max-age", "nan"], "--max-age must be a number"),
+        (["pick", "--bundle", "{tmp}/b", "--left", "{tmp}/l.png", "--right", "{tmp}/l.png",
+          "--max-age", "inf", "--send", "127.0.0.1:70000"], "out of range"),
     ],
 )  # fmt: skip
 def test_bad_input_gives_one_line_not_a_traceback(tmp_path, setup, capsys, args, says):

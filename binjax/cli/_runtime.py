@@ -19,6 +19,8 @@ def _hostport(text: str) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep or not port.isdigit() or not host:
         raise InputError(f"expected HOST:PORT, got {text!r} (e.g. 127.0.0.1:30002)")
+    if not 1 <= int(port) <= 65535:
+        raise InputError(f"port {int(port)} in {text!r} is out of range; use 1-65535")
     return host.strip("[]"), int(port)
 
 
@@ -104,6 +106,7 @@ def _pick(args) -> int:
     from ..runtime import check_pose_format, pose_to_wire, read_gray
 
     fmt = check_pose_format(args.pose_format)
+    send_to = _hostport(args.send) if args.send else None  # checked before any work
     picker = _picker(args)
     left, right = read_gray(args.left), read_gray(args.right)
     t = Path(args.left).stat().st_mtime if args.capture_time is None else args.capture_time
@@ -119,7 +122,7 @@ def _pick(args) -> int:
             return 1
         import socket
 
-        host, port = _hostport(args.send)
+        host, port = send_to
         try:
             with socket.create_connection((host, port), timeout=5) as s:
                 s.sendall((json.dumps({"v": 1, "seq": 1, "type": "PICK", **out}) + "\n").encode())
