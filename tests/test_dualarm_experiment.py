@@ -143,8 +143,9 @@ def test_bad_config_is_one_error_before_any_work():
 def test_run_directory_exports_a_stereo_plane_bundle_that_serves_robot_sim(quick, tmp_path, capsys):
     """reproduce -> ``binjax export`` -> ``binjax serve`` -> ``binjax robot-sim`` on the run's
     rendered frames: the bundle self-tests on its golden pair (the JAX locator's pick within
-    1e-6), every frame is handled once, and the simulator's verdicts are
-    ``binjax.base.check_pick`` (``judge_suction`` for tilted picks) on the picks sent."""
+    1e-6), every frame is handled once, the pose sent for the golden frame is the JAX
+    locator's within 1e-6, and the simulator's verdicts are ``binjax.base.check_pick``
+    (``judge_suction`` for tilted picks) on the poses as decoded from the wire."""
     import re
     import subprocess
     import sys
@@ -186,3 +187,9 @@ def test_run_directory_exports_a_stereo_plane_bundle_that_serves_robot_sim(quick
     for p in res["picks"]:
         ok, _ = check_pick(truth[p["frame"]], pose_from_wire(p["pose"], "mm_zyz_deg"))
         assert p["outcome"] == ("picked" if ok else "missed")
+    # frame 0000 is the golden pair: the pose on the wire is the JAX locator's (run_files)
+    want = json.loads((run_dir / "golden-locate.json").read_text())["T_base_tool"]
+    if want is not None:
+        [p0] = [p for p in res["picks"] if p["frame"] == "0000"]
+        got = pose_from_wire(p0["pose"], "mm_zyz_deg")
+        assert np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-3)) <= 1e-6

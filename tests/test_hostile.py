@@ -8,6 +8,7 @@ memory, and inputs that gave a traceback instead of one line. The robot link's c
 ``tests/test_hostile_link.py``.
 """
 
+import contextlib
 import io
 import json
 import os
@@ -260,17 +261,9 @@ def test_bad_input_gives_one_line_not_a_traceback(tmp_path, setup, capsys, args,
     _bundle(tmp_path / "b", setup)
     cv2.imwrite(str(tmp_path / "l.png"), np.zeros((480, 640), np.uint8))
     argv = [a.format(tmp=tmp_path, run=run) for a in args]
-    with pytest.raises(SystemExit) if argv[:2] == ["synth", "bin"] else _nothing():
+    with pytest.raises(SystemExit) if argv[:2] == ["synth", "bin"] else contextlib.nullcontext():
         rc = main(argv)
         assert rc == 2
     err = capsys.readouterr().err
     assert says in err and "Traceback" not in err
     assert not (tmp_path / "x").exists() and not (tmp_path / "s").exists()
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
