@@ -46,6 +46,7 @@ from ._dualarm import LaserReading as LaserReading
 from ._dualarm import dualarm_pile as dualarm_pile
 from ._dualarm import laser_distances as laser_distances
 from ._pile import random_pile as random_pile
+from ._pile import redrop_object as redrop_object
 from ._render import Frame as Frame
 from ._render import camera_poses as camera_poses
 from ._render import camera_rays as camera_rays
@@ -61,6 +62,7 @@ from ._rigs import RIGS as RIGS
 from ._rigs import Rig as Rig
 from ._rigs import rig as rig
 from ._robots import ROBOTS as ROBOTS
+from ._robots import SCARA_LINKS_M as SCARA_LINKS_M
 from ._robots import EncoderNoise as EncoderNoise
 from ._robots import Trajectory as Trajectory
 from ._robots import add_encoder_noise as add_encoder_noise
@@ -87,6 +89,7 @@ from ._scene import remove_object as remove_object
 from ._scene import stack_scenes as stack_scenes
 from ._scene import top_face as top_face
 from ._scene import topmost as topmost
+from ._scene import topmost_ids as topmost_ids
 from ._shading import TARGET_SENSOR as TARGET_SENSOR
 from ._shading import Sensor as Sensor
 from ._supersample import render_supersampled as render_supersampled
@@ -114,6 +117,7 @@ __all__ = [
     "CalibCapture",
     "EncoderNoise",
     "ROBOTS",
+    "SCARA_LINKS_M",
     "TargetSurface",
     "Trajectory",
     "add_encoder_noise",
@@ -147,6 +151,7 @@ __all__ = [
     "object_heights",
     "pad_scene",
     "random_pile",
+    "redrop_object",
     "remove_object",
     "render_batch",
     "render_stereo",
@@ -157,6 +162,7 @@ __all__ = [
     "stack_scenes",
     "top_face",
     "topmost",
+    "topmost_ids",
     "view_pose",
     "visible_top_face",
 ]

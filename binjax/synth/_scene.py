@@ -301,9 +301,43 @@ def topmost(scene: Scene) -> Int[Array, ""]:
     This is also the object closest to a camera looking straight down from above (its
     highest point is unoccluded from above, and the depth map's smallest object depth falls
     on it). Returns the slot index (int32 scalar), -1 if no object is valid. vmaps.
+
+    Ties are broken by slot order (``argmax``: the lowest slot of the equally high ones), so
+    of identical blocks lying flat side by side it picks one arbitrarily; ``topmost_ids``
+    gives all objects within a tolerance of the highest.
     """
     h = object_heights(scene)
     return jnp.where(jnp.any(scene.valid), jnp.argmax(h), -1).astype(jnp.int32)
+
+
+def topmost_ids(scene: Scene, *, tol_m: float = 1e-3) -> np.ndarray:
+    """Host-side: every valid object whose highest point (``object_heights``, above the bin
+    floor) is within ``tol_m`` of the highest valid object's.
+
+    Identical blocks lying flat side by side are equally topmost; ``topmost`` picks one of
+    them by slot order, this marks them all.
+
+    Args:
+        scene: a concrete Scene; a batched one (leading axes) gives one row per scene.
+        tol_m: height tolerance (m), finite and >= 0.
+
+    Returns:
+        (n_slots,) bool numpy array (``(..., n_slots)`` for a batch): True for the topmost
+        objects, all False if no object is valid.
+
+    Raises:
+        InputError: ``tol_m`` negative, not finite or not a number.
+    """
+    try:
+        tol = float(tol_m)
+    except (TypeError, ValueError):
+        tol = float("nan")
+    if not np.isfinite(tol) or tol < 0:
+        raise InputError(f"tol_m must be a finite height >= 0 m; got {tol_m!r}")
+    h = np.asarray(object_heights(scene), dtype=np.float64)
+    valid = np.asarray(scene.valid, dtype=bool)
+    h_top = np.max(np.where(valid, h, -np.inf), axis=-1, keepdims=True)
+    return valid & (h >= h_top - tol)
 
 
 def remove_object(scene: Scene, k) -> Scene:
@@ -474,7 +508,15 @@ def get_light(light) -> Light:
 # diffuser around the fixed pair (``rig("dualarm")``, lenses 861 mm above the floor): 16
 # sources on a 100 mm radius ring 10 mm below the lenses, each a diffuser patch of 0.06 rad,
 # so nearly coaxial (5-9 degrees off the optical axes over the bin). "ring_polarised": the
-# same with a polarising filter that lets 10 % of the specular lobe through.
+# same with a polarising filter that lets 10 % of the specular lobe through. "diffuse": Hema
+# et al.'s indirect lighting ("direct lighting of the bin is avoided"; "the top object is
+# brightest due to occlusions"): an area light over the bin, 12 sources (each a 0.25 rad
+# diffuser patch) on a 200 mm radius ring 700 mm above the bin floor, each with its own
+# shadow rays, so the bin walls and neighbouring blocks shade lower surfaces softly (an
+# ambient-occlusion-like darkening) on top of the 1 / r^2 falloff; a small ambient. Under
+# ``rig("stereo70")`` 450 mm above the floor a wooden block's top on the floor renders at
+# about 64 % of full scale (58 % near the bin's corners), the top of a 6-block pile at about
+# 75-85 %; a top at the rim height (200 mm) would reach full scale.
 LIGHT_PRESETS = {
     "default": dict(p_bin=(0.02, 0.01, 0.26), power=0.03, ambient=0.06),
     "uneven": dict(p_bin=(0.12, 0.08, 0.30), power=0.04, ambient=0.04, gradient=(0.4, 0.2)),
@@ -497,5 +539,13 @@ LIGHT_PRESETS = {
         ring_radius_m=0.10,
         diffuser_rad=0.06,
         polariser=0.1,
+    ),
+    "diffuse": dict(
+        p_bin=(0.0, 0.0, 0.70),
+        power=0.65,
+        ambient=0.04,
+        ring_samples=12,
+        ring_radius_m=0.20,
+        diffuser_rad=0.25,
     ),
 }
