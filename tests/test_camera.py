@@ -358,3 +358,24 @@ def test_camera_rays_supersampled_reproject_to_their_sub_pixel_positions(model):
 def test_camera_rays_rejects_a_bad_supersample(bad):
     with pytest.raises(InputError, match="supersample"):
         camera_rays(_small_camera("pinhole"), supersample=bad)
+
+
+def test_ray_centroid_matches_opencv_undistortion():
+    """``ray_centroid`` equals OpenCV's route: ``cv2.undistortPoints`` of every pixel, the
+    mean of the normalised points, ``cv2.projectPoints`` back (opencv5, strong k1)."""
+    import cv2
+
+    from binjax.camera import ray_centroid
+
+    K = np.array([[520.0, 0, 321.0], [0, 521.0, 239.0], [0, 0, 1]])
+    dist = np.array([-0.25, 0.08, 4e-4, -3e-4, 0.01])
+    rng = np.random.default_rng(0)
+    q = rng.uniform([380, 300], [560, 440], (500, 2))
+    w = rng.uniform(0.2, 1.0, 500)
+    intr = jnp.asarray([520.0, 521.0, 321.0, 239.0, *dist])
+    got = np.asarray(ray_centroid(jnp.asarray(q), jnp.asarray(w), intr, lensmodel="opencv5"))
+    und = cv2.undistortPoints(q[:, None], K, dist, criteria=(3, 100, 1e-14))[:, 0]
+    m = (w[:, None] * und).sum(0) / w.sum()
+    ref, _ = cv2.projectPoints(np.array([[m[0], m[1], 1.0]]), np.zeros(3), np.zeros(3), K, dist)
+    np.testing.assert_allclose(got, ref[0, 0], atol=1e-6)
+    assert np.linalg.norm(got - (w[:, None] * q).sum(0) / w.sum()) > 0.5  # not the pixel mean

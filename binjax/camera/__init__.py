@@ -13,6 +13,7 @@ from ..base import check_lensmodel as check_lensmodel
 from ..base import lensmodel_from_mrcal as lensmodel_from_mrcal
 from ..base import mrcal_lensmodel as mrcal_lensmodel
 from ..base import num_intrinsics as num_intrinsics
+from ._centroid import ray_centroid as ray_centroid
 from ._model import CameraModel as CameraModel
 from ._project import project as project
 from ._project import unproject as unproject
@@ -30,4 +31,5 @@ __all__ = [
     "project",
     "unproject",
     "camera_rays",
+    "ray_centroid",
 ]
