@@ -82,6 +82,7 @@ from ._settings import CLAIMS as CLAIMS
 from ._settings import PAPER as PAPER
 from ._settings import QUICK as QUICK
 from ._settings import QUICK_CLAIMS as QUICK_CLAIMS
+from ._settings import SMOKE as SMOKE
 from ._settings import Claims as Claims
 from ._settings import Config as Config
 from ._settings import check_config
@@ -167,4 +168,4 @@ def run(cfg: Config, *, key, claims: Claims | None = None) -> ExperimentResult:
 
 
 __all__ = ["CLAIMS", "Cell", "Claims", "Config", "NAME", "PAPER", "QUICK", "QUICK_CLAIMS",
-           "calibrate_cell", "judge", "locate", "render", "run", "true_cell"]  # fmt: skip
+           "SMOKE", "calibrate_cell", "judge", "locate", "render", "run", "true_cell"]  # fmt: skip

@@ -9,9 +9,7 @@ import jax
 import numpy as np
 
 from ...base import invert_T, judge_suction, transform_points
-from ...calib import calibrate, calibrate_handeye
 from ...camera import project
-from ...detect import detect
 from ...pick import LocateOptions, TopFace, locate_top_face
 from ...stereo import RectifiedPair, rectification_maps, rectify
 from ...synth import (
@@ -19,11 +17,11 @@ from ...synth import (
     render_stereo,
     render_supersampled,
     rig,
-    synth_calib_capture,
     top_face,
     topmost,
     visible_top_face,
 )
+from .._rigcal import calibrate_rig
 from ._settings import Config
 
 
@@ -48,52 +46,16 @@ class Cell(NamedTuple):
     calibration: dict
 
 
-def _rot_deg(R: np.ndarray) -> float:
-    return math.degrees(math.acos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
-
-
 def calibrate_cell(key, cfg: Config) -> Cell:
-    """Render a board capture (``synth_calib_capture``: the board on the flange of an arm6,
-    the fixed ``rig("dualarm")``, encoder noise), detect it, calibrate the pair
-    (``cfg.lensmodel``) and the eye-to-hand transform from camera 0's detections and the
-    reported flange poses; rectify the calibrated pair."""
-    truth = rig("dualarm")
-    cap = synth_calib_capture(key, cfg.calib_target, rig=truth, robot="arm6",
-                              n=cfg.n_calib_views, supersample=cfg.calib_supersample)  # fmt: skip
-    n_views, n_cams = cap.images.shape[:2]
-    n_pts = len(cap.target.points)
-    q = np.zeros((n_cams, n_views, n_pts, 2))
-    seen = np.zeros((n_cams, n_views, n_pts))
-    for v in range(n_views):
-        for c in range(n_cams):
-            d = detect(cap.images[v, c], cap.target)
-            if d.ok:
-                q[c, v, d.ids], seen[c, v, d.ids] = d.q, 1.0
-    sizes = [cam.imagersize for cam in truth.cameras]
-    cal = calibrate(q, seen, cap.target.points, lensmodel=cfg.lensmodel, imagersizes=sizes)
-    cam0 = cal.cameras[0]
-    he = calibrate_handeye(q[0], seen[0], cap.target.points, cap.T_base_flange_reported,
-                           mode="eye-to-hand", intrinsics=np.asarray(cam0.intrinsics),
-                           lensmodel=cam0.lensmodel, imagersize=cam0.imagersize)  # fmt: skip
-    rect = rectify(cal.cameras[0], cal.cameras[1])
-    maps = tuple(tuple(np.asarray(a, np.float32) for a in m)
-                 for m in rectification_maps(cal.cameras[0], cal.cameras[1], rect))  # fmt: skip
-    T_true = np.asarray(truth.T_mount_cam0, np.float64)
-    T_est = np.asarray(he.T_hand_eye, np.float64)
-    baseline = float(cal.report()["baseline_m"])
-    summary = {
-        "target": cfg.calib_target,
-        "views": int(n_views),
-        "lensmodel": cfg.lensmodel,
-        "rms_px": float(cal.rms_px()),
-        "baseline_m": baseline,
-        "baseline_error_mm": 1e3 * abs(baseline - abs(float(truth.cameras[1].rt_cam_ref[3]))),
-        "handeye_chain_rms_px": float(he.chain_rms_px()),
-        "handeye_error_mm": 1e3 * float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])),
-        "handeye_error_deg": _rot_deg(T_est[:3, :3].T @ T_true[:3, :3]),
-        "focal_px": [np.asarray(c.intrinsics[:2]).tolist() for c in cal.cameras],
-    }
-    return Cell(truth, list(cal.cameras), rect, maps, T_est, summary)
+    """Calibrate the cell (``binjax.experiments._rigcal.calibrate_rig``): render a board
+    capture (``synth_calib_capture``: the board on the flange of an arm6, the fixed
+    ``rig("dualarm")``, encoder noise), detect it, calibrate the pair (``cfg.lensmodel``) and
+    the eye-to-hand transform from camera 0's detections and the reported flange poses;
+    rectify the calibrated pair."""
+    c = calibrate_rig(key, rig="dualarm", robot="arm6", mode="eye-to-hand",
+                      target=cfg.calib_target, n_views=cfg.n_calib_views,
+                      supersample=cfg.calib_supersample, lensmodel=cfg.lensmodel)  # fmt: skip
+    return Cell(c.truth, c.cameras, c.rectified, c.maps, c.T_hand_eye, c.summary)
 
 
 def true_cell() -> Cell:

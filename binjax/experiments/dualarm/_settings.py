@@ -85,6 +85,12 @@ QUICK = Config(
 )
 
 
+# SMOKE: the smallest run that goes through every step (and every notebook cell) once, for
+# the notebook's test; too small for the claims, which the tests check on QUICK.
+SMOKE = dataclasses.replace(QUICK, n_calib_views=8, n_runs=1, per_run=2, n_train_bins=1,
+                            n_bins=1, weight_grid=0.5)  # fmt: skip
+
+
 @dataclasses.dataclass(frozen=True)
 class Claims:
     """Claim thresholds: stated in the report and asserted by the tests on ``QUICK``; None
