@@ -272,3 +272,35 @@ def test_pipeline_vmap_equals_loop_and_finds_the_block():
         assert int(one.mask_right.sum()) == 32 * 20
         np.testing.assert_array_equal(np.asarray(batched.mask_right[k]), one.mask_right)
         np.testing.assert_allclose(np.asarray(one.centroid_right_px), [269.5, 199.5], atol=0.05)
+
+
+def _union_features(offset_px: int) -> np.ndarray:
+    """SVD features of the papers' union edge image: a 16 x 12 px block at 128 x 96 (a
+    60 x 40 mm block about 0.4 m away) in the left image and the same block ``offset_px``
+    to the left in the right image."""
+    from binjax.depth import canny, svd_features, unify
+
+    ml = np.zeros((96, 128), bool)
+    mr = np.zeros((96, 128), bool)
+    ml[40:52, 60:76] = True
+    mr[40:52, 60 - offset_px : 76 - offset_px] = True
+    gray = np.zeros((96, 128), np.uint8)
+    e = canny(unify(jnp.asarray(ml), jnp.asarray(mr), gray, gray, mode="union"))
+    return np.asarray(svd_features(e, n_features=10, drop_below=1.0))
+
+
+def test_svd_features_cannot_see_disparity_once_the_copies_part():
+    """Past overlap the union of the two copies is two disjoint translates of one edge
+    image, whose singular values are sqrt(2) times one copy's whatever the offset: the net
+    can then learn z only from the blob's apparent size (stated in the Hema reports)."""
+    from binjax.depth import canny, svd_features
+
+    f22, f26 = _union_features(22), _union_features(26)
+    np.testing.assert_allclose(f22, f26, rtol=0, atol=1e-9)
+    one = np.zeros((96, 128), np.uint8)
+    one[40:52, 60:76] = 255
+    s1 = np.asarray(svd_features(canny(jnp.asarray(one)), n_features=10, drop_below=0.0))
+    keep = np.sqrt(2.0) * s1 >= 1.0  # drop_below 1 applies to the pair's values
+    np.testing.assert_allclose(f22[keep], np.sqrt(2.0) * s1[keep], rtol=1e-9)
+    # while the copies overlap, the offset does change the features
+    assert np.max(np.abs(_union_features(4) - _union_features(8))) > 0.5

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from binjax.camera import project
+from binjax.camera import project, ray_centroid
 from binjax.depth import hema_config, hema_pipeline, init_mlp
 from binjax.errors import InputError
 from binjax.experiments import hema, hema_cobra, hema_scara, write_report
@@ -252,6 +252,7 @@ def _check_quick(mod, tmp_path):
     assert set(body["metrics"]["depth_success_rate"]) == {"value", "paper", "unit"}
     assert (out / "figures" / f"{mod.NAME}-pick_runs.png").stat().st_size > 0
     _check_binjax_row(mod, res, body)
+    _check_counts(mod, res, body)
     return res
 
 
@@ -276,12 +277,6 @@ def _check_binjax_row(mod, res, body):
     assert rate == sum(ok) / len(ok)
     assert res.metrics["picked_per_bin_mean_binjax"]["value"] == np.mean(pk["picked_per_bin"])
     # both counts recomputed from the attempts: every success, and those before a failure
-    for b in range(mod.QUICK.n_bins):
-        outs = [a["outcome"] for a in pk["attempts"] if a["bin"] == b]
-        assert pk["picked_per_bin"][b] == outs.count("picked")
-        lead = next((i for i, o in enumerate(outs) if o != "picked"), len(outs))
-        assert pk["picked_per_bin_stop_at_failure"][b] == lead
-        assert len(outs) <= mod.QUICK.n_objects  # the run goes on for n_objects steps at most
     stop = res.metrics["picked_per_bin_mean_binjax_stop_at_failure"]["value"]
     assert stop == np.mean(pk["picked_per_bin_stop_at_failure"])
     net = res.results["picks"]["net"]["attempts"]
@@ -293,7 +288,48 @@ def _check_binjax_row(mod, res, body):
         n, k = n + min(lead + 1, len(outs)), k + lead
     rate_stop = res.metrics["pick_success_rate_binjax_stop_at_failure"]["value"]
     assert rate_stop == k / n
-    assert rate_stop >= mod.CLAIMS.pick_binjax_rate_min and rate_stop > net_rate
+    assert rate >= mod.CLAIMS.pick_binjax_rate_min and rate > net_rate
+
+
+def _check_counts(mod, res, body):
+    """Every row is counted as the papers count (n_objects attempts per bin, the run going
+    on after a failure, the failed block nudged) and by the stop-at-first-failure rule, from
+    the same attempts; both readings of the test set and the other worlds are reported."""
+    cfg = mod.QUICK
+    for src, pk in res.results["picks"].items():
+        ok_all = n_all = 0
+        for b in range(cfg.n_bins):
+            att = [a for a in pk["attempts"] if a["bin"] == b]
+            outs = [a["outcome"] for a in att]
+            assert len(outs) == cfg.n_objects or outs.count("picked") == cfg.n_objects
+            assert pk["picked_per_bin"][b] == outs.count("picked")
+            lead = next((i for i, o in enumerate(outs) if o != "picked"), len(outs))
+            assert pk["picked_per_bin_stop_at_failure"][b] == lead
+            assert all(("nudged" in a) == (a["outcome"] != "picked") for a in att)
+            ok_all, n_all = ok_all + outs.count("picked"), n_all + len(outs)
+        m = body["metrics"]
+        assert m[f"pick_success_per_attempt_{src}"]["value"] == ok_all / n_all
+        assert m[f"picked_per_bin_mean_continuing_{src}"]["value"] == np.mean(pk["picked_per_bin"])
+        lo, hi = pk["per_attempt"][1:]
+        assert lo <= ok_all / n_all <= hi
+    assert body["metrics"]["picked_per_bin_mean_continuing_net"]["paper"] == mod.PAPER.picked
+    lo, hi = res.results["paper_single_bin"]["wilson"]
+    assert lo < mod.PAPER.picked / cfg.n_objects < hi
+    for name in ("depth_success_rate_in_sample", "depth_success_rate_new"):
+        assert 0 <= body["metrics"][name]["value"] <= 1
+    headline = "in_sample" if cfg.test_includes_train else "new"
+    assert body["metrics"]["depth_success_rate"]["value"] == pytest.approx(
+        body["metrics"][f"depth_success_rate_{headline}"]["value"]
+    )
+    for w in cfg.compare_worlds:
+        for name in (
+            "depth_success_rate_in_sample",
+            "depth_success_rate_new",
+            "pick_success_per_attempt_net",
+            "picked_per_bin_mean_continuing_net",
+        ):
+            assert math.isfinite(body["metrics"][f"world_{w}_{name}"]["value"])  # fmt: skip
+        assert w in res.markdown
 
 
 @pytest.mark.slow
@@ -306,3 +342,95 @@ def test_hema_cobra_quick_makes_its_claims(tmp_path):
 def test_hema_scara_quick_makes_its_claims(tmp_path):
     res = _check_quick(hema_scara, tmp_path)
     assert len(res.results["depth"]) == 1
+
+
+# ----------------------------------------------------- the re-read's four bugs, one test each
+def test_a_right_blob_on_another_block_is_not_on_top():
+    """Both blobs must lie on the topmost block: the left one alone on it (the old check,
+    ``object_at(left) == topmost``) lets a right blob on a neighbour through, and the
+    two centroids then triangulate a point between the blocks."""
+    world = _world()
+    low = ((-0.05, 0.0, 0.0125), 0.0, (0.06, 0.04, 0.025), 0.0)
+    high = ((0.05, 0.0, 0.0250), 0.0, (0.06, 0.04, 0.050), 0.0)
+    scene = _box_scene([low, high])
+    frame = world.render(jax.random.key(0), scene, world.mount(0.45))
+    m0, m1 = np.asarray(frame.mask[0]), np.asarray(frame.mask[1])
+    on_high_left = np.argwhere(m0 == 2)[len(np.argwhere(m0 == 2)) // 2][::-1]
+    on_low_right = np.argwhere(m1 == 1)[len(np.argwhere(m1 == 1)) // 2][::-1]
+    on_high_right = np.argwhere(m1 == 2)[len(np.argwhere(m1 == 2)) // 2][::-1]
+    top = int(hema_topmost(scene))
+    assert top == 1 and hema.object_at(frame, on_high_left) == top  # the old check passes
+    assert not hema.blobs_on_top(frame, scene, on_high_left, on_low_right)
+    assert hema.blobs_on_top(frame, scene, on_high_left, on_high_right)
+
+
+def hema_topmost(scene):
+    from binjax.synth import topmost
+
+    return topmost(scene)
+
+
+def test_ray_centroids_remove_the_distortion_bias_of_pixel_means():
+    """A fronto-parallel 60 x 40 mm face, densely sampled (201 x 201 points, so no mask
+    quantisation) and projected through the true, distorted rig: the mean of its pixels,
+    triangulated, is biased in depth by 0.14-0.34 mm here; the mean of its rays
+    (``binjax.camera.ray_centroid``) by 0.03 mm (camera 1 sees the face slightly
+    obliquely). Reference: the face's known depth."""
+    world = _world(scale=1.0)
+    c0, c1 = world.rig.cameras
+    T10 = np.asarray(T_from_rt(jnp.asarray(c1.rt_cam_ref, jnp.float64)))
+    g = np.linspace(-0.5, 0.5, 201)
+    for cx, cy, z in ((0.0, 0.0, 0.425), (0.1, 0.07, 0.3), (-0.1, -0.05, 0.45)):
+        X, Y = np.meshgrid(g * 0.06 + cx, g * 0.04 + cy)
+        P0 = np.stack([X.ravel(), Y.ravel(), np.full(X.size, z)], -1)
+        P1 = P0 @ T10[:3, :3].T + T10[:3, 3]
+        q = [np.asarray(project(jnp.asarray(P), c.intrinsics, lensmodel=c.lensmodel))
+             for P, c in ((P0, c0), (P1, c1))]  # fmt: skip
+        ray = [np.asarray(ray_centroid(qi, np.ones(len(qi)), c.intrinsics, lensmodel=c.lensmodel))
+               for qi, c in zip(q, (c0, c1), strict=True)]  # fmt: skip
+        err_pix = abs(hema.triangulate_z(world, q[0].mean(0), q[1].mean(0)) - z)
+        err_ray = abs(hema.triangulate_z(world, *ray) - z)
+        assert err_pix > 1e-4 and err_ray < 5e-5, (err_pix, err_ray)
+
+
+def test_fallback_centroids_use_the_top_face_only():
+    """The true-mask fallback's centroids come from the top face's pixels: a tilted block
+    shows a side face, whose pixels pulled the old whole-mask centroid off the face and
+    its triangulated depth by millimetres."""
+    world = _world(scale=1.0)
+    h = 0.45
+    tilted = ((0.03, 0.02, 0.03), 0.5, (0.06, 0.04, 0.025), 0.35)
+    scene = _box_scene([tilted])
+    frame = world.render(jax.random.key(0), scene, world.mount(h))
+    _, cl, cr = hema.truth_features(world, frame, scene, 0)
+    face = int(np.asarray(top_face_of(scene))[0])
+    assert np.asarray(frame.face[0])[int(round(cl[1])), int(round(cl[0]))] == face
+    tr = hema.frame_truth(world, scene, frame)
+    whole = [np.argwhere(np.asarray(frame.mask[c]) == 1)[:, ::-1].mean(0) for c in (0, 1)]
+    err_new = abs(hema.triangulate_z(world, cl, cr) - tr["z"])
+    err_old = abs(hema.triangulate_z(world, *whole) - tr["z"])
+    assert err_new < 1e-3 and err_old > 2e-3, (err_new, err_old)
+
+
+def top_face_of(scene):
+    from binjax.synth import top_face
+
+    return top_face(scene)
+
+
+def test_blocks_tied_for_topmost_are_all_the_topmost():
+    """Identical blocks lying flat are equally high: a blob on either is on "the topmost
+    block" (``topmost`` alone names the first slot, so the old check failed the other)."""
+    world = _world()
+    a = ((-0.05, 0.0, 0.0125), 0.0, (0.06, 0.04, 0.025), 0.0)
+    b = ((0.05, 0.02, 0.0125), 0.3, (0.06, 0.04, 0.025), 0.0)
+    scene = _box_scene([a, b])
+    frame = world.render(jax.random.key(0), scene, world.mount(0.45))
+    m0, m1 = np.asarray(frame.mask[0]), np.asarray(frame.mask[1])
+    ql = np.argwhere(m0 == 2).mean(0)[::-1]
+    qr = np.argwhere(m1 == 2).mean(0)[::-1]
+    assert int(hema_topmost(scene)) == 0 and hema.object_at(frame, ql) == 1  # old: not on top
+    assert hema.blobs_on_top(frame, scene, ql, qr)
+    tr = hema.frame_truth(world, scene, frame)
+    assert tr["ties"] == [0, 1]
+    assert abs(hema.frame_truth(world, scene, frame, k=1)["z"] - (0.45 - 0.025)) < 1e-4

@@ -63,7 +63,16 @@ QUICK = Config(
     image_scale=0.4,
     max_epochs=20000,
     max_retake=2,
+    n_calib_views=10,
+    calib_supersample=2,
+    compare_worlds=("faithful_flat",),  # one other world per paper's quick run
 )
+
+# SMOKE: the smallest run through every step (and every notebook cell), for the notebook's
+# test; too small for the claims, which the tests check on QUICK.
+SMOKE = dataclasses.replace(QUICK, n_train=8, n_test=10, n_seg_scenes=2, n_bins=2,
+                            lights=("default", "over"), pick_z_sources=("net", "perfect"),
+                            max_epochs=2000, compare_worlds=())  # fmt: skip
 
 
 def run(cfg: Config, *, key):

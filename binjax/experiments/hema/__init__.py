@@ -16,25 +16,43 @@ Readings (stated once here; the reports repeat them):
   net's scaled output (targets ``t`` in [-0.8, 0.8] over ``z_scale_m``), i.e. ``|z error| <=
   testing_tolerance / 1.6 * (z_max - z_min)`` (1.56 mm for 0.01 over 250 mm).
 - Segmentation truth: the topmost object's visible pixels in the left image, block-averaged
-  to 128 x 96 (a block is object when more than half its pixels are). The method "picks the
-  right object" when its blob's centroid (full-size left pixel) lies on the topmost object.
+  to 128 x 96 (a block is object when more than half its pixels are). Blocks whose highest
+  points lie within 1 mm of each other are all "the topmost object"
+  (``binjax.synth.topmost_ids``; identical blocks lying flat are equally high). The method
+  "picks the right object" when BOTH blobs' centroids (left in camera 0, right in camera 1)
+  lie on one and the same such block (``blobs_on_top``).
 - Depth features come from the paper's segmentation (ATOT with the paper's min / max) of
-  each image; an image whose blob is not on the topmost object is re-taken (a new pile),
-  as an operator collecting training data would; if too few images segment, the remainder
-  use the true masks and the report says how many (``depth_masks="truth"`` forces that).
-- Stereo comparison: the left and right blobs' centroids (the true masks' centroids for
-  images that fell back to them), undistorted through the *true* rig (``rig("stereo70")``,
-  no calibration step) and triangulated by the midpoint of the two rays, camera-0 z.
-- Pick: the pick point is the left blob centroid unprojected to the net's z
+  each image; an image whose blobs are not both on a topmost block is re-taken (a new
+  pile), as an operator collecting training data would; if too few images segment, the
+  remainder use the true masks and the report says how many (``depth_masks="truth"``
+  forces that).
+- Test sets, both readings: in-sample (the training images plus new ones up to
+  ``n_test``: 000's text, 43 + 10; 001 read the same way, 40 + 13) and new (``n_test``
+  images none of which was trained on); ``test_includes_train`` names the headline one.
+- Centroids: a blob's pixels are averaged as rays (``binjax.camera.ray_centroid``: the
+  undistorted mean, through the true rig), not as distorted pixels; the true-mask fallback
+  averages the top face's pixels only (not the side faces).
+- Stereo comparison: the left and right blobs' ray centroids triangulated through the
+  *true* rig (``rig("stereo70")``, no calibration step) by the midpoint of the two rays,
+  camera-0 z.
+- Pick: the pick point is the left blob's ray centroid unprojected to the net's z
   (``binjax.pick.point_from_pixel_depth``). It succeeds (``binjax.pick.judge_pick``) when
   every point of the 18 mm suction cup's footprint (a horizontal disc about the pick point's
   x, y; centre and 16 rim points) meets, first from above, the top face of one and the same
   object, and the pick point's height is within 2 mm of that face under its centre (bellows
-  tolerance). The picked object is removed, the rest stay as they lay, the bin is
-  re-rendered. A failed pick or no object above the
-  threshold (NO_PICK) ends that bin's run. The same bins are run three times: z from the
-  net (the paper), from triangulation, and the render's true depth at the centroid pixel
-  (an oracle that isolates segmentation and x, y).
+  tolerance). Counted as the papers count: ``n_objects`` attempts per bin, one per object;
+  a picked object is removed, the rest stay as they lay; after a failed attempt (or a
+  NO_PICK) the run goes on, the failed block (or the topmost) nudged
+  (``binjax.synth.redrop_object``) and the bin re-rendered. The stop-at-first-failure count
+  (successes before a bin's first failure) comes from the same runs. The same bins are run
+  with z from the net (the paper), from triangulation, the render's true depth at the
+  centroid pixel (an oracle that isolates segmentation and x, y), and with perfect
+  segmentation and z.
+- Worlds: the settings as given ("binjax": a point light 260 mm above the floor, camera 0
+  at 400-500 mm for the depth data, Gaussian piles), and beside it the papers' method in
+  ``compare_worlds`` (``WORLDS``: "faithful", indirect light, a fixed camera height at which
+  the bin fills the common view, blocks across the whole area; "faithful_flat", the same
+  with every block flat).
 - The "binjax" row (``binjax_locator``; not the papers' method): the same bins picked by
   binjax's own locator, ``binjax.pick.locate_top_face`` on the full-size pair (the images
   the papers' method resizes to 128 x 96) rectified through the true rig
@@ -66,16 +84,21 @@ from ._run import run_hema as run_hema
 from ._settings import LIGHTS as LIGHTS
 from ._settings import METHODS as METHODS
 from ._settings import PICK_OUTCOMES as PICK_OUTCOMES
+from ._settings import WORLDS as WORLDS
 from ._settings import Z_SOURCES as Z_SOURCES
 from ._settings import Claims as Claims
 from ._settings import HemaSettings as HemaSettings
 from ._settings import PaperFigures as PaperFigures
 from ._settings import check_claims as check_claims
 from ._settings import check_settings as check_settings
+from ._settings import world_settings as world_settings
 from ._world import World as World
+from ._world import blobs_on_top as blobs_on_top
 from ._world import frame_truth as frame_truth
 from ._world import iou as iou
 from ._world import judge_scene_pick as judge_scene_pick
 from ._world import object_at as object_at
 from ._world import pick_point as pick_point
+from ._world import top_face_centroid as top_face_centroid
 from ._world import triangulate_z as triangulate_z
+from ._world import truth_features as truth_features

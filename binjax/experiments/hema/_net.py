@@ -90,3 +90,21 @@ def tolerance_mm(cfg: HemaSettings) -> float:
     """The testing tolerance in mm of z: ``tol / (2 * 0.8) * (z_max - z_min)``."""
     z0, z1 = cfg.z_scale_m
     return 1e3 * cfg.testing_tolerance / (2 * TARGET_RANGE) * (z1 - z0)
+
+
+def score(net: NetResult, samples: list[dict], cfg: HemaSettings) -> dict:
+    """The net on a set of samples: ``z_pred``, ``z_true`` (m), ``err_mm`` |z error|,
+    ``success`` (within the testing tolerance in the scaled output) and ``rate`` (their
+    mean; NaN for no samples)."""
+    if not samples:
+        e = np.zeros(0)
+        return dict(z_pred=e, z_true=e, err_mm=e, success=e.astype(bool), rate=float("nan"))
+    zp = net.predict(np.stack([s["features"] for s in samples]))
+    zt = np.array([s["z"] for s in samples])
+    zs = cfg.z_scale_m
+    y = np.asarray(z_to_target(jnp.asarray(zp), z_scale=zs, target_range=TARGET_RANGE))
+    t = np.asarray(z_to_target(jnp.asarray(zt), z_scale=zs, target_range=TARGET_RANGE))
+    err = np.abs(y - t)
+    ok = np.isfinite(err) & (err <= cfg.testing_tolerance)
+    return dict(z_pred=zp, z_true=zt, err_mm=1e3 * np.abs(zp - zt), success=ok,
+                rate=float(ok.mean()))  # fmt: skip

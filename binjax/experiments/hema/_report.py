@@ -5,11 +5,12 @@ from collections import Counter
 import numpy as np
 
 from .._report import table_md
+from ._picks import NUDGE_RADIUS_M
 from ._settings import BINJAX_ROW, METHODS, PICK_OUTCOMES, locator_depth_range_m
 
 
 def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test, nets, picks,
-             wall) -> str:  # fmt: skip
+             worlds, wall) -> str:  # fmt: skip
     """One paper's report section: the segmentation table, the depth nets beside the paper,
     triangulation, the pick runs, each followed by the claims it supports and whether they
     hold (``claim_res`` of ``check_claims``; ``summary`` of ``_run.summarise``)."""
@@ -48,30 +49,35 @@ def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test,
     src = "the true masks" if cfg.depth_masks == "truth" else "the paper's segmentation"
     if n_truth and cfg.depth_masks != "truth":
         src += f" ({n_truth} images fell back to the true masks: too few segmented correctly)"
-    test_txt = (f"the training images plus {n_held} new" if cfg.test_includes_train
-                else "all new")  # fmt: skip
+    n_in = min(cfg.n_test, len(train))
+    test_txt = (f"the in-sample reading: {n_in} training images plus {len(test) - n_in} new"
+                if cfg.test_includes_train else "all new")  # fmt: skip
     md.append(
         f"{len(train)} training images, {len(test)} test images ({test_txt}); camera 0"
         f" {1e3 * cfg.flange_height_m[0]:.0f}-{1e3 * cfg.flange_height_m[1]:.0f} mm above the"
         f" bin floor; true z {1e3 * min(s['z'] for s in test):.0f}-"
         f"{1e3 * max(s['z'] for s in test):.0f} mm. Features from {src}. Testing tolerance:"
         f" |y - t| <= {cfg.testing_tolerance:g} in the scaled output, i.e. |z error| <="
-        f" {tol_mm:.2f} mm.\n"
+        f" {tol_mm:.2f} mm. Both readings of the papers' test sets are scored: in-sample"
+        f" (the training images plus new ones, {n_in} + {cfg.n_test - n_in}: 000's text, and"
+        f" 001 read the same way) and new ({n_held} images, none trained on; 001's text"
+        " does not say which it means).\n"
     )
     rows = []
-    for n in nets:
+    for n, r in zip(nets, summary.readings, strict=True):
         e = 1e3 * np.abs(n.z_pred - n.z_true)
-        eh = e[-n_held:] if n_held else e
         rows.append({
-            "net": n.label, "success": f"{100 * n.success_rate:.2f} %",
-            "success (new images)": f"{100 * n.success[-n_held:].mean():.1f} %" if n_held else "-",
+            "net": n.label, "success (headline)": f"{100 * n.success_rate:.2f} %",
+            "in-sample": f"{100 * r['in_sample']['rate']:.1f} %",
+            "new images": f"{100 * r['new']['rate']:.1f} %",
             "mean / max abs z err mm": f"{e.mean():.2f} / {e.max():.2f}",
-            "new images: mean abs z err mm": round(float(eh.mean()), 2),
+            "new images: mean abs z err mm": round(float(r["new"]["err_mm"].mean()), 2)
+            if n_held else "-",
             "epochs": n.epochs, "reached tolerance": n.converged, "SSE": f"{n.sse:.2e}",
             "train time s": round(n.train_time_s, 2),
         })  # fmt: skip
-    rows.append({"net": "paper", "success": f"{100 * paper.success_rate:.2f} %",
-                 "success (new images)": "-",
+    rows.append({"net": "paper", "success (headline)": f"{100 * paper.success_rate:.2f} %",
+                 "in-sample": "-", "new images": "-",
                  "mean / max abs z err mm": f"~{paper.z_error_mm:g} / -" if paper.z_error_mm
                  else "-", "new images: mean abs z err mm": "-", "epochs": paper.epochs,
                  "reached tolerance": True, "SSE": "-",
@@ -99,36 +105,100 @@ def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test,
         + "\n"
     )
     md.append("### Pick runs\n")
+    lo_p, hi_p = summary.paper_single["wilson"]
     md.append(
         f"{cfg.n_bins} random bins of {cfg.n_objects}; segment -> locate -> pick (the 18 mm"
         f" cup's footprint on the chosen object's top face and |z error| <="
-        f" {1e3 * cfg.z_tolerance_m:g} mm); a failed pick or NO_PICK"
-        f" {'ends' if cfg.stop_on_failure else 'does not end'} the bin's run. The same bins"
-        " with z from the net (the paper), from triangulation, the true z at the centroid"
-        " (oracle z), and the true top face's centroid and z (perfect segmentation and z)"
+        f" {1e3 * cfg.z_tolerance_m:g} mm). Counted as the papers count: {cfg.n_objects}"
+        " attempts per bin, one per object, the run going on after a failed attempt (the"
+        " block the cup met, or the topmost, nudged: lifted and dropped again within"
+        f" {1e3 * NUDGE_RADIUS_M:.0f} mm, and the bin re-rendered); beside it the"
+        " stop-at-first-failure count of the same runs (the successes before a bin's first"
+        " failure). The same bins with z from the net (the paper), from triangulation, the"
+        " true z at the centroid (oracle z), and the true top face's centroid and z (perfect"
+        " segmentation and z)"
         + (", and binjax's own locator (the last row, below)" if BINJAX_ROW in picks else "")
-        + f". Paper: {paper.picked} of {cfg.n_objects}.\n"
+        + f". Paper: one bin, {paper.picked} of {cfg.n_objects} (Wilson 95 %"
+        f" {100 * lo_p:.0f}-{100 * hi_p:.0f} % per attempt: a single bin cannot separate"
+        " much).\n"
     )
     prow = []
     for src, pk in picks.items():
         ps = summary.pick_stats[src]
-        ends = [a["outcome"] for a in pk["attempts"] if a["outcome"] != "picked"]
+        fails = [a["outcome"] for a in pk["attempts"] if a["outcome"] != "picked"]
         label = "binjax (own locator)" if src == BINJAX_ROW else src
-        row = {"z from": label, "mean picked": round(ps["mean"], 2),
-               "95 % CI": f"{ps['lo']:.2f}-{ps['hi']:.2f}",
-               f">= {paper.picked} picked": f"{ps['k_full']}/{ps['n']}"
-               f" ({100 * ps['wilson'][0]:.0f}-{100 * ps['wilson'][1]:.0f} %)"}  # fmt: skip
-        row |= {o: ends.count(o) for o in PICK_OUTCOMES[1:]}
-        row["emptied"] = int(np.sum(pk["picked"] == cfg.n_objects))
         lo, hi = ps["rate_ci"]
-        row["picks / attempts"] = (f"{ps['n_picked']}/{ps['n_attempts']}"
-                                   f" ({100 * lo:.0f}-{100 * hi:.0f} %)")  # fmt: skip
+        row = {"z from": label,
+               "picked per bin (papers' count)": f"{ps['mean']:.2f} ({ps['lo']:.2f}-"
+               f"{ps['hi']:.2f})",
+               "before first failure": f"{ps['mean_stop']:.2f} ({ps['lo_stop']:.2f}-"
+               f"{ps['hi_stop']:.2f})",
+               "per attempt": f"{ps['n_picked']}/{ps['n_attempts']} = {100 * ps['rate']:.1f} %"
+               f" ({100 * lo:.0f}-{100 * hi:.0f} %)"}  # fmt: skip
+        row |= {o: fails.count(o) for o in PICK_OUTCOMES[1:]}
+        row["emptied"] = ps["emptied"]
         prow.append(row)
     md.append(table_md(prow) + "\n")
+    md.append("Intervals: 95 %, normal over bins for the counts, Wilson for the rates.\n")
     if BINJAX_ROW in picks:
         md.append(_binjax_md(cfg, world, picks[BINJAX_ROW]) + "\n")
     md.append(claim_md("pick_net", "pick_truth", "pick_perfect", "pick_binjax") + "\n")
+    if worlds:
+        md.append(_worlds_md(cfg, paper, summary, worlds) + "\n")
+    md.append(_features_md() + "\n")
     return "\n".join(md)
+
+
+def _worlds_md(cfg, paper, summary, worlds) -> str:
+    """The papers' method in this world and in the others (``WORLDS``), one row each."""
+    j = summary.j_atot
+    ps = summary.pick_stats["net"]
+    r0 = summary.readings[0]
+    rows = [{"world": "this run", "light": cfg.light, "layout": cfg.layout
+             + (", flat" if cfg.flat_stacking else ""),
+             "camera 0 mm": "-".join(f"{1e3 * h:.0f}" for h in sorted(set(cfg.flange_height_m))),
+             "ATOT IoU": round(float(summary.default["iou"][:, j].mean()), 3),
+             "right object": f"{100 * summary.default['right'][:, j].mean():.0f} %",
+             "depth in-sample": f"{100 * r0['in_sample']['rate']:.1f} %",
+             "depth new": f"{100 * r0['new']['rate']:.1f} %",
+             "tolerance mm": round(summary.tol_mm, 2),
+             "picked per bin": f"{ps['mean']:.2f} ({ps['lo']:.2f}-{ps['hi']:.2f})",
+             "per attempt": f"{100 * ps['rate']:.1f} %"}]  # fmt: skip
+    for w, r in worlds.items():
+        p, st = r["picks"], r["settings"]
+        rows.append({"world": w, "light": st["light"], "layout": st["layout"]
+                     + (", flat" if st["flat_stacking"] else ""),
+                     "camera 0 mm": "-".join(f"{1e3 * h:.0f}"
+                                             for h in sorted(set(st["flange_height_m"]))),
+                     "ATOT IoU": round(r["iou"], 3),
+                     "right object": f"{100 * r['right_rate']:.0f} %",
+                     "depth in-sample": f"{100 * r['depth_success_rate_in_sample']:.1f} %",
+                     "depth new": f"{100 * r['depth_success_rate_new']:.1f} %",
+                     "tolerance mm": round(r["tolerance_mm"], 2),
+                     "picked per bin": f"{p['mean']:.2f} ({p['lo']:.2f}-{p['hi']:.2f})",
+                     "per attempt": f"{100 * p['rate']:.1f} %"})  # fmt: skip
+    return (
+        "### The papers' method in other worlds\n\n"
+        "The same method (ATOT, the net, the pick runs with the net's z; the net's"
+        f" {cfg.n_hidden} hidden units) in worlds closer to the papers' stated conditions:"
+        " `faithful` lights the bin indirectly (an area light high over it, soft shadows, so"
+        " lower surfaces are occluded and the top block is the brightest: the papers' premise),"
+        " holds the camera at one height at which the bin's floor fills the common view, and"
+        " lays the blocks across the whole 260 x 200 mm area, partially occluding;"
+        " `faithful_flat` lays every block flat. Depth success in both readings, picks"
+        f" counted as the papers count (paper: {paper.picked} of {cfg.n_objects}).\n\n"
+        + table_md(rows)
+    )
+
+
+def _features_md() -> str:
+    return (
+        "What the depth net can learn from: the unified image's SVD features carry the"
+        " disparity only while the two blobs' copies overlap; once they are apart the"
+        " singular values no longer change with the offset (`tests/test_depth.py` shows"
+        " the same values at offsets of 22 and 26 px at 128 x 96), so beyond that the net"
+        " learns z from the blob's apparent size alone."
+    )
 
 
 def _binjax_md(cfg, world, pk) -> str:
@@ -163,8 +233,7 @@ def _binjax_md(cfg, world, pk) -> str:
         " face at the height of that face's own fitted plane. The same bins, the same"
         " success rule and counting: the located pose may be tilted"
         f" ({tilt_txt} from vertical); the vertical-drop rule judges its position. A face"
-        f" not located is a NO_PICK (reasons: {why_txt}). Its run goes on after a failed"
-        " pick (the pile re-imaged), and it is counted both ways:"
+        f" not located is a NO_PICK (reasons: {why_txt}). Counted both ways, as every row:"
         f" {np.mean(pk['picked']):.2f} objects per bin over the whole run,"
         f" {np.mean(pk['picked_stop']):.2f} before the first failure."
     )

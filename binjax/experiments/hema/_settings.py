@@ -23,9 +23,12 @@ class HemaSettings:
         paper: "000" or "001". preset: the depth pipeline preset ("cobra" / "scara").
         combine: ATOT's combination of the two images' levels, "min" (000) / "max" (001).
         n_objects: blocks per bin (000: 6, 001: 7).
-        n_train, n_test: training images and test images; ``test_includes_train``: the
-            test set is the training images plus ``n_test - n_train`` new ones (000's
-            "53 images, 43 for training, tested on 53"), else ``n_test`` new images (001).
+        n_train, n_test: training images and test images. Both readings of the papers'
+            test sets are evaluated: "in-sample" (the training images plus ``n_test -
+            n_train`` new ones: 000's "53 images, 43 for training, tested on 53", and 001
+            read the same way, 40 + 13) and "new" (``n_test`` images none of which was
+            trained on); ``test_includes_train`` names the headline reading (000's text:
+            in-sample; 001's text does not say, so its headline is all new).
         n_hidden, training_tolerance: the net's hidden units and SSE stopping tolerance;
             ``alt_hidden`` / ``alt_tolerance``: the other reading where the paper
             contradicts itself (000: text 5 / 0.01 vs Table 1 18 / 0.0005), or None.
@@ -36,7 +39,6 @@ class HemaSettings:
         pick_height_m: camera-0 height above the floor for the pick runs.
         lights: light presets of the segmentation comparison; n_seg_scenes per preset.
         n_bins: pick-run bins; cup_diameter_m, z_tolerance_m: the suction cup (18 mm, 2 mm).
-        stop_on_failure: a failed pick ends the bin's run (the papers' count).
         pick_z_sources: the z of the pick runs: "net" (the paper) first, then "stereo",
             "truth" (oracle z) and "perfect" (oracle segmentation and z) for comparison
             (same bins).
@@ -49,6 +51,14 @@ class HemaSettings:
         depth_masks: "segmented" (the paper's segmentation, re-taking images whose blob
             is not the topmost object) or "truth" (the true masks).
         max_retake: at most this many times n images are drawn for the depth data.
+        light: the light of the depth data and the pick runs (a ``binjax.synth`` preset;
+            the segmentation study uses ``lights``).
+        layout, flat_stacking: ``binjax.synth.random_pile``'s ``layout`` ("pile": Gaussian
+            drop points about the centre; "spread": uniform over the 260 x 200 mm
+            effective area, partially occluding) and ``flat`` (every block lies flat).
+        compare_worlds: other worlds (``WORLDS``) in which the papers' method (depth data,
+            net, the net's pick runs) is run again beside this one, so the report says
+            which of the papers' conditions their results need.
         binjax_locator: also run the same bins with binjax's own locator, the "binjax" row
             (``binjax.pick.locate_top_face`` on the rectified full-size pair: rectangle
             candidates, stereo matches, robust plane, corner rays, eq. 2-3), not the papers'.
@@ -60,6 +70,21 @@ class HemaSettings:
         locator_size: (W, H) px of the rectified pair it works on (the papers' 640 x 480
             camera; quick renders are upsampled to it by the rectification's bilinear
             ``cv2.remap``: no new information) or None for the render size.
+        locator_rig: the rig the locator sees through: "calibrated" (the default: the pair
+            and the hand-eye ``T_flange_cam0`` as binjax calibrates them from rendered board
+            captures, ``binjax.experiments._rigcal.calibrate_rig``, at the cameras' 640 x 480
+            whatever ``image_scale``: smaller renders are the same cameras scaled) or "true"
+            (the renderer's own cameras and hand-eye: no calibration error).
+        calib_target: the ``calib_targets`` board of those captures (on the table at the bin).
+        calib_robot: the robot that moves the rig over it: "arm6", "scara4" (planar motion:
+            the hand-eye's vertical is fixed by the robot's touch-off of the board, its
+            ``target_height_m``; the pair is calibrated from a second, bench capture on an
+            arm6: the SCARA's own yaw-only views leave the intrinsics weak) or None for the
+            paper's (001: "scara4", else "arm6").
+        n_calib_views, calib_supersample: views per capture and their sub-pixel rays per
+            pixel side (2 or more: 1 aliases the corners into 0.2-0.5 deg of hand-eye error).
+        calib_lensmodel: the lens model calibrated ("opencv4": the rendered lenses' k3 is 0).
+        calib_seed: the captures' PRNG seed (``jax.random.key(calib_seed)``).
     """
 
     paper: str = "000"
@@ -85,16 +110,53 @@ class HemaSettings:
     n_bins: int = 100
     cup_diameter_m: float = 0.018
     z_tolerance_m: float = 0.002
-    stop_on_failure: bool = True
     block_size_m: tuple = ((0.060, 0.060), (0.040, 0.040), (0.025, 0.025))
     pick_z_sources: tuple[str, ...] = Z_SOURCES
     image_scale: float = 1.0
     depth_masks: str = "segmented"
     max_retake: int = 4
+    light: str = "default"
+    layout: str = "pile"
+    flat_stacking: bool = False
+    compare_worlds: tuple[str, ...] = ("faithful", "faithful_flat")
     binjax_locator: bool = True
     locator_method: str = "sgbm"
     locator_offsets: tuple[float, ...] = (-20.0, 0.0, 20.0, 40.0, 60.0)
     locator_size: tuple[int, int] | None = (640, 480)
+    locator_rig: str = "calibrated"
+    calib_target: str = "charuco_7x5_30mm"
+    calib_robot: str | None = None
+    n_calib_views: int = 20
+    calib_supersample: int = 4
+    calib_lensmodel: str = "opencv4"
+    calib_seed: int = 0
+
+
+# The worlds of the papers' method. "binjax": today's (the settings as given: a point light
+# 260 mm above the floor with 1/r^2 falloff, camera 0 at 400-500 mm for the depth data, blocks
+# dropped in Gaussian piles). "faithful": the papers' conditions as their text states them:
+# no direct light on the bin (``"diffuse"``: an area light high over the bin, soft shadows,
+# so lower surfaces are occluded and the top block is the brightest), one fixed camera height
+# at which the bin's 260 x 200 mm floor fills the pair's common view (camera 0 280 mm above
+# the floor: 640 x 480 px at f = 520 px see 274 x 258 mm of floor in common), blocks laid
+# across the whole effective area, partially occluding. "faithful_flat": the same with every
+# block lying flat (stacks, no tilt).
+FAITHFUL_HEIGHT_M = 0.28
+WORLDS = {
+    "binjax": {},
+    "faithful": dict(light="diffuse", layout="spread", flange_height_m=(FAITHFUL_HEIGHT_M,) * 2,
+                     pick_height_m=FAITHFUL_HEIGHT_M, z_scale_m=(0.15, 0.30)),
+    "faithful_flat": dict(light="diffuse", layout="spread", flat_stacking=True,
+                          flange_height_m=(FAITHFUL_HEIGHT_M,) * 2,
+                          pick_height_m=FAITHFUL_HEIGHT_M, z_scale_m=(0.15, 0.30)),
+}  # fmt: skip
+
+
+def world_settings(cfg: HemaSettings, world: str) -> HemaSettings:
+    """``cfg`` in one of ``WORLDS`` (its fields replaced; the rest, counts included, kept)."""
+    if world not in WORLDS:
+        raise InputError(f"unknown world {world!r}; choose from {sorted(WORLDS)}")
+    return dataclasses.replace(cfg, compare_worlds=(), **WORLDS[world])
 
 
 def check_settings(cfg: HemaSettings) -> None:
@@ -124,6 +186,11 @@ def check_settings(cfg: HemaSettings) -> None:
         or any(z not in Z_SOURCES for z in cfg.pick_z_sources)
     ):
         raise InputError(f"pick_z_sources must start with 'net' and use {Z_SOURCES}")
+    bad = [w for w in cfg.compare_worlds if w not in WORLDS]
+    if bad:
+        raise InputError(f"unknown compare_worlds {bad}; choose from {sorted(WORLDS)}")
+    if cfg.layout not in ("pile", "spread"):
+        raise InputError(f"layout must be 'pile' or 'spread', got {cfg.layout!r}")
     bad = [x for x in cfg.lights if x not in LIGHTS]
     if bad:
         raise InputError(f"unknown light presets {bad}; choose from {list(LIGHTS)}")
@@ -146,6 +213,21 @@ def check_settings(cfg: HemaSettings) -> None:
                 f"locator_size {cfg.locator_size} must be a positive (W, H) with the renders'"
                 f" {W} x {H} aspect ratio"
             )
+    if cfg.locator_rig not in ("calibrated", "true"):
+        raise InputError(f"locator_rig must be 'calibrated' or 'true', got {cfg.locator_rig!r}")
+    if cfg.calib_robot not in (None, "arm6", "scara4"):
+        raise InputError(f"calib_robot must be 'arm6', 'scara4' or None, got {cfg.calib_robot!r}")
+    if cfg.n_calib_views < 6 or cfg.calib_supersample < 1:
+        raise InputError(
+            f"n_calib_views must be >= 6 (got {cfg.n_calib_views}) and calib_supersample >= 1"
+            f" (got {cfg.calib_supersample})"
+        )
+    from ...base import LENSMODELS
+
+    if cfg.calib_lensmodel not in LENSMODELS:
+        raise InputError(
+            f"calib_lensmodel must be one of {sorted(LENSMODELS)}, got {cfg.calib_lensmodel!r}"
+        )
 
 
 def locator_depth_range_m(cfg: HemaSettings) -> tuple[float, float]:
@@ -195,9 +277,9 @@ class Claims:
         pick_perfect_mean_min: with perfect segmentation and z, mean picked per bin >= this
             (the pick loop and the cup model are not what limits the picks).
         pick_binjax_rate_min: with binjax's own locator (the "binjax" row), the fraction of
-            pick attempts that succeed is >= this, counting the attempts of each bin up to
-            its first failure (the rule the papers' method's rows follow; the row's whole
-            run, going on after a failure, retries a failed pick on the unchanged pile).
+            pick attempts that succeed is >= this (and above the papers' method's).
+        All pick counts are the papers' count: ``n_objects`` attempts per bin, the run going
+        on after a failure (``_picks.pick_runs``).
         atot_minus_otsu_min / atot_minus_otsu_max: the paper's ATOT's mean IoU minus Otsu's,
             default light, is >= min / <= max.
         atot_fails_under: ((light, max IoU), ...): the paper's ATOT's mean IoU under these
@@ -257,9 +339,10 @@ def check_claims(claims: Claims, m: dict) -> dict[str, tuple[bool, str]]:
                                f" {v:.2f} >= {c.pick_perfect_mean_min:g}")  # fmt: skip
     if c.pick_binjax_rate_min is not None:
         v = m["pick_binjax_rate"]
-        out["pick_binjax"] = (math.isfinite(v) and v >= c.pick_binjax_rate_min,
+        ok = math.isfinite(v) and v >= c.pick_binjax_rate_min and v > m["pick_net_rate"]
+        out["pick_binjax"] = (ok,
                               "with binjax's own locator (`locate_top_face`), the fraction of"
-                              " pick attempts up to each bin's first failure that succeed"
+                              " pick attempts that succeed"
                               f" {100 * v:.0f} % >="
                               f" {100 * c.pick_binjax_rate_min:.0f} % (the papers' method:"
                               f" {100 * m['pick_net_rate']:.0f} %)")  # fmt: skip
