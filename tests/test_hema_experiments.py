@@ -5,15 +5,14 @@ rig; boxes whose top faces are known analytically), the interval helpers against
 per-pair analysis against ``binjax.depth.hema_pipeline``; the quick runs assert the claims
 the reports state (the thresholds are the modules' ``CLAIMS``).
 
-Claim (the "binjax" row, binjax's own locator ``binjax.pick.locate_top_face`` on the same
-bins, judged by the same rule): on each QUICK config (key 0) at least 20 % of its pick
-attempts up to each bin's first failure succeed, above the papers' method's rate. Measured:
-hema-cobra 3 of 9 such attempts (33 %; 0.50 objects per bin before the first failure, 0.67
-with the run going on after it, 4 of 31 of all attempts), hema-scara 7 of 13 (54 %; 1.17,
-1.33, 8 of 34); the papers' method 0 of 6 on both (0 objects per bin). The quick renders
-are 256 x 192 (upsampled to the locator's 640 x 480): most of its failures there are z
-errors just over the 2 mm stroke, and going on after one retries the same pick on the
-unchanged pile.
+Claim (the "binjax" row, binjax's own locator ``binjax.pick.locate_top_face`` through the
+rig binjax calibrated, on the same bins, judged by the same rule and counted as the papers
+count: one attempt per object, the run going on after a failure): on each QUICK config (key
+0) at least 20 % of its pick attempts succeed, above the papers' method's rate. Measured:
+hema-cobra 14 of 36 (38.9 %; 2.33 objects per bin, 0.67 before the first failure), the
+papers' method 0 of 36; hema-scara 13 of 42 (31.0 %; 2.17, 0.83), the papers' method 3 of 42
+(7.1 %). The quick renders are 256 x 192 (upsampled to the locator's 640 x 480): most of
+its failures there are faces not located and z errors just over the 2 mm stroke.
 """
 
 import dataclasses

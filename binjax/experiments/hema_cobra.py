@@ -5,9 +5,10 @@ wooden blocks, 43 for training, tested on all 53 (the paper's text); ATOT with
 ``T = min(tm_left, tm_right)`` against ATOT-max and Otsu under four light presets; the
 10-H-1 depth net (Table 1: 18 hidden units, training tolerance 0.0005; the text's reading,
 5 hidden units and 0.01, is trained and reported beside it); triangulated z for comparison;
-and >= 100 random bins of 6 picked until a pick fails (paper: 5 of 6), with z from the
-net, from triangulation, the true depth, and with perfect segmentation (oracles), and the
-same bins picked by binjax's own locator (``binjax.pick.locate_top_face``, the "binjax"
+and >= 100 random bins of 6, one attempt per object, the run going on after a failure (the
+paper's count: 5 of 6; the stop-at-first-failure count beside it), with z from the net,
+from triangulation, the true depth, and with perfect segmentation (oracles), and the same
+bins picked by binjax's own locator (``binjax.pick.locate_top_face``, the "binjax"
 row: not the papers' method). The readings the papers leave open are listed in
 ``binjax.experiments.hema``'s docstring.
 """
@@ -36,7 +37,7 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
-    pick_binjax_rate_min=0.2,  # QUICK measured 3 of 9 attempts (33 %); the net's 0 of 6
+    pick_binjax_rate_min=0.2,  # QUICK: 14 of 36 attempts (38.9 %); the net's 0 of 36
     atot_minus_otsu_min=0.1,
     atot_fails_under=(("uneven", 0.5), ("over", 0.5)),
 )
@@ -73,10 +74,12 @@ QUICK = Config(
 )
 
 # SMOKE: the smallest run through every step (and every notebook cell), for the notebook's
-# test; too small for the claims, which the tests check on QUICK.
+# test; too small for the claims, which the tests check on QUICK. Its binjax locator sees
+# through the true rig: no calibration step (45-60 s a kernel); QUICK calibrates.
 SMOKE = dataclasses.replace(QUICK, n_train=8, n_test=10, n_seg_scenes=2, n_bins=2,
                             lights=("default", "over"), pick_z_sources=("net", "perfect"),
-                            max_epochs=2000, compare_worlds=())  # fmt: skip
+                            max_epochs=2000, compare_worlds=(),
+                            locator_rig="true")  # fmt: skip
 
 
 def run(cfg: Config, *, key):

@@ -32,9 +32,11 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
-    pick_binjax_rate_min=0.2,  # QUICK measured 7 of 13 attempts (54 %); the net's 0 of 6
+    pick_binjax_rate_min=0.2,  # QUICK: 13 of 42 attempts (31 %); the net's 3 of 42 (7 %)
     atot_minus_otsu_min=0.1,
-    atot_fails_under=(("uneven", 0.1), ("over", 0.45)),
+    # QUICK: 0.070 and 0.481 (default light 0.679); scored against the tied-topmost block
+    # under the blob since the ties fix, which raised "over" from under 0.45
+    atot_fails_under=(("uneven", 0.1), ("over", 0.5)),
 )
 
 
@@ -69,10 +71,12 @@ QUICK = Config(
 )
 
 # SMOKE: the smallest run through every step (and every notebook cell), for the notebook's
-# test; too small for the claims, which the tests check on QUICK.
+# test; too small for the claims, which the tests check on QUICK. Its binjax locator sees
+# through the true rig: no calibration step (45-60 s a kernel); QUICK calibrates.
 SMOKE = dataclasses.replace(QUICK, n_train=8, n_test=10, n_seg_scenes=2, n_bins=2,
                             lights=("default", "over"), pick_z_sources=("net", "perfect"),
-                            max_epochs=2000, compare_worlds=())  # fmt: skip
+                            max_epochs=2000, compare_worlds=(),
+                            locator_rig="true")  # fmt: skip
 
 
 def run(cfg: Config, *, key):

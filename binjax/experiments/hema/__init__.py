@@ -55,11 +55,16 @@ Readings (stated once here; the reports repeat them):
   with every block flat).
 - The "binjax" row (``binjax_locator``; not the papers' method): the same bins picked by
   binjax's own locator, ``binjax.pick.locate_top_face`` on the full-size pair (the images
-  the papers' method resizes to 128 x 96) rectified through the true rig
-  (``binjax.stereo.rectify`` at ``locator_size``, 640 x 480: quick renders are upsampled by
-  the remap), dense SGBM by default (the wooden blocks carry little SIFT texture) over the
-  bin's rim-to-floor depths, ``T_base_cam0 = T_base_flange @ T_flange_cam0`` of the true
-  rig. Its pick point (the located face's centre) is judged by the same rule and counted
+  the papers' method resizes to 128 x 96) rectified through the rig binjax calibrated
+  (``locator_rig="calibrated"``, the default: ``binjax.experiments._rigcal.calibrate_rig``
+  on a rendered ChArUco capture, the pair's intrinsics and extrinsics by
+  ``binjax.calib.calibrate``, the hand-eye by ``calibrate_handeye`` from the robot's noisy
+  reported poses; on the SCARA the pair from a bench capture on an arm6 and the hand-eye's
+  vertical from a touch-off of the board; ``"true"``: the true rig, an oracle), at
+  ``locator_size`` (640 x 480: quick renders are upsampled by the remap), dense SGBM by
+  default (the wooden blocks carry little SIFT texture) over the bin's rim-to-floor
+  depths, ``T_base_cam0 = T_base_flange @ T_flange_cam0`` of that calibration (or of the true
+  rig). Its pick point (the located face's centre) is judged by the same rule and counted
   the same way; its pose may be tilted, the vertical drop rule judges the position only. A
   face not located is a NO_PICK with the locator's reason.
 - Blocks: identical 60 x 40 x 25 mm wooden blocks by default (``block_size_m``).

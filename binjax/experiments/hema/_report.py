@@ -161,6 +161,7 @@ def _worlds_md(cfg, paper, summary, worlds) -> str:
              "right object": f"{100 * summary.default['right'][:, j].mean():.0f} %",
              "depth in-sample": f"{100 * r0['in_sample']['rate']:.1f} %",
              "depth new": f"{100 * r0['new']['rate']:.1f} %",
+             "true masks": f"{summary.n_truth}/{summary.n_depth}",
              "tolerance mm": round(summary.tol_mm, 2),
              "picked per bin": f"{ps['mean']:.2f} ({ps['lo']:.2f}-{ps['hi']:.2f})",
              "per attempt": f"{100 * ps['rate']:.1f} %"}]  # fmt: skip
@@ -174,6 +175,8 @@ def _worlds_md(cfg, paper, summary, worlds) -> str:
                      "right object": f"{100 * r['right_rate']:.0f} %",
                      "depth in-sample": f"{100 * r['depth_success_rate_in_sample']:.1f} %",
                      "depth new": f"{100 * r['depth_success_rate_new']:.1f} %",
+                     "true masks": f"{r['depth_sources'].get('truth', 0)}"
+                                   f"/{sum(r['depth_sources'].values())}",
                      "tolerance mm": round(r["tolerance_mm"], 2),
                      "picked per bin": f"{p['mean']:.2f} ({p['lo']:.2f}-{p['hi']:.2f})",
                      "per attempt": f"{100 * p['rate']:.1f} %"})  # fmt: skip
@@ -186,8 +189,10 @@ def _worlds_md(cfg, paper, summary, worlds) -> str:
         " holds the camera at one height at which the bin's floor fills the common view, and"
         " lays the blocks across the whole 260 x 200 mm area, partially occluding;"
         " `faithful_flat` lays every block flat. Depth success in both readings, picks"
-        f" counted as the papers count (paper: {paper.picked} of {cfg.n_objects}).\n\n"
-        + table_md(rows)
+        f" counted as the papers count (paper: {paper.picked} of {cfg.n_objects}). `true"
+        " masks`: the depth images whose features came from the true masks because the"
+        " papers' segmentation gave no blob on a topmost block (an IoU of 0 means it found"
+        " none); the depth rates there measure the net, not the segmentation.\n\n" + table_md(rows)
     )
 
 
@@ -214,6 +219,22 @@ def _binjax_md(cfg, world, pk) -> str:
     tilt = np.array([a["tilt_deg"] for a in pk["attempts"] if a.get("tilt_deg") is not None])
     tilt_txt = (f"median {np.median(tilt):.1f} deg, max {tilt.max():.1f} deg" if tilt.size
                 else "none located")  # fmt: skip
+    if cfg.locator_rig == "true":
+        rig_txt, he_txt = "the true rig (an oracle: no calibration step)", "the true rig"
+    else:
+        c = world.locator_calibration
+        rig_txt = (
+            "the pair binjax calibrated (`binjax.calib.calibrate` on the detected corners of a"
+            f" rendered {c['target']} capture, {c['views']} views on an {c['pair_robot']}:"
+            f" {c['rms_px']:.2f} px RMS, baseline {c['baseline_error_mm']:.3f} mm off the"
+            " truth)"
+        )
+        he_txt = (
+            f"binjax's eye-in-hand calibration on the {c['robot']} (`calibrate_handeye`,"
+            " from the reported, noisy flange poses:"
+            f" {c['handeye_error_mm']:.2f} mm and {c['handeye_error_deg']:.3f} deg off the"
+            " truth)"
+        )
     why = Counter(a["reason"] for a in pk["attempts"] if a.get("reason"))
     why_txt = ", ".join(f"{k} {v}" for k, v in sorted(why.items())) or "none"
     return (
@@ -221,12 +242,12 @@ def _binjax_md(cfg, world, pk) -> str:
         " unified-stereo-imaging net's z); `stereo`, `truth` and `perfect` keep its centroid"
         " and change its z, or replace both by oracles. `binjax` is binjax's own locator, not"
         " the papers': `binjax.pick.locate_top_face` on the same full-size pair that the"
-        f" papers' method resizes to 128 x 96, rectified through the true rig at {Wl} x {Hl}"
+        f" papers' method resizes to 128 x 96, rectified through {rig_txt} at {Wl} x {Hl}"
         f"{up}; rectangle candidates (Otsu's and ATOT's levels with offsets"
         f" {', '.join(f'{o:+g}' for o in cfg.locator_offsets)}), {matcher} over camera-0"
         f" depths {1e3 * near:.0f}-{1e3 * far:.0f} mm (the bin's rim to its floor), a robust"
         " plane per face, the corner rays meeting it, eq. 2-3's choice; T_base_cam0 ="
-        " T_base_flange @ T_flange_cam0 of the true rig. They differ because the papers'"
+        f" T_base_flange @ T_flange_cam0 of {he_txt}. They differ because the papers'"
         " pick point is a threshold blob's centroid (off the top face when the blob takes in"
         " touching blocks or misses part of the face) at a net's z (which does not"
         " generalise to new piles), while binjax's is the centre of one located rectangular"

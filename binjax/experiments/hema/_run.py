@@ -67,7 +67,8 @@ def run_hema(cfg: HemaSettings, paper: PaperFigures, claims: Claims, *, key) -> 
             "pick_runs": pick_figure(picks, cfg, paper_picked=paper.picked),
         },
         results=_results(cfg, claims, claim_res, st, seg, train, nets, z_st, picks, worlds,
-                         wall),
+                         wall) | {"locator_calibration": world.locator_calibration
+                                  if cfg.binjax_locator else {}},
         metrics=_metrics(paper, st, net, picks, worlds),
     )  # fmt: skip
     res.run_files = run_files(jax.random.fold_in(k_pick, 1), world, net, cfg)
@@ -187,7 +188,7 @@ def summarise(cfg, paper, seg, train, new, nets, z_st, picks, *, world) -> types
         j_atot=j_atot, iou_atot=iou_atot, iou_otsu=iou_otsu, default=d,
         iou_def_atot=iou_def_atot, iou_def_otsu=iou_def_otsu, e_net=e_net, e_st=e_st,
         st_ok=st_ok, st_mean=st_mean, st_max=st_max, n_held=len(new), held_rate=held["rate"],
-        held=held, readings=readings, st_held=st_held, n_truth=n_truth,
+        held=held, readings=readings, st_held=st_held, n_truth=n_truth, n_depth=len(train + new),
         tol_mm=tolerance_mm(cfg), pick_stats=pick_st, measured=measured,
         paper_single=dict(picked=paper.picked, of=cfg.n_objects,
                           wilson=list(wilson(paper.picked, cfg.n_objects))),

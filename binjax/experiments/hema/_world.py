@@ -219,8 +219,7 @@ def truth_features(world: World, frame, scene, k: int) -> tuple[np.ndarray, np.n
     own threshold. NaN centroids where a camera does not see the top face."""
     pcfg = world.pcfg
     ml, mr = (small_mask(np.asarray(frame.mask[c]) == k + 1, pcfg.resize) for c in (0, 1))
-    pl = preprocess(frame.images[0], cfg=pcfg)
-    pr = preprocess(frame.images[1], cfg=pcfg)
+    pl, pr = (preprocess(jnp.asarray(frame.images[c]), cfg=pcfg) for c in (0, 1))
     u = unify(jnp.asarray(ml), jnp.asarray(mr), pl, pr, mode=pcfg.unify)
     e = canny(u, low=pcfg.canny[0], high=pcfg.canny[1])
     f = np.asarray(svd_features(e, n_features=pcfg.n_features, drop_below=pcfg.drop_below))
