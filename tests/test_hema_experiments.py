@@ -18,6 +18,7 @@ its failures there are faces not located and z errors just over the 2 mm stroke.
 import dataclasses
 import json
 import math
+import types
 
 import jax
 import jax.numpy as jnp
@@ -28,7 +29,7 @@ import scipy.stats
 from binjax.camera import project, ray_centroid
 from binjax.depth import hema_config, hema_pipeline, init_mlp
 from binjax.errors import InputError
-from binjax.experiments import hema, hema_cobra, hema_scara, write_report
+from binjax.experiments import hema, hema_cobra, hema_scara
 from binjax.lie import T_from_rt
 from binjax.synth import bin_000, make_scene, random_pile
 
@@ -148,6 +149,8 @@ def test_intervals_match_scipy():
     for k, n in ((0, 12), (5, 12), (83, 100), (100, 100)):
         ref = scipy.stats.binomtest(k, n).proportion_ci(method="wilson")
         np.testing.assert_allclose(hema.wilson(k, n), (ref.low, ref.high), atol=1e-12)
+    # the ends exactly (a rate of 42 / 42 lies inside its own interval; c + h rounds below 1)
+    assert hema.wilson(42, 42)[1] == 1.0 and hema.wilson(0, 42)[0] == 0.0
     x = np.random.default_rng(1).integers(0, 7, 100)
     mean, lo, hi = hema.mean_ci(x)
     ref = scipy.stats.norm.interval(0.95, loc=x.mean(), scale=scipy.stats.sem(x))
@@ -225,8 +228,13 @@ def test_depth_data_is_deterministic_per_key():
     assert a[0]["z"] != c[0]["z"]
 
 
-def _check_quick(mod, tmp_path):
-    res = mod.run(mod.QUICK, key=jax.random.key(0))
+def _check_quick(mod, reproduce_quick):
+    """The claims and the report of ``binjax reproduce NAME --quick`` (key 0; the session's
+    one run, shared with the end-to-end test), read back from what it wrote."""
+    out = reproduce_quick(mod.NAME)
+    body = json.loads((out / "results.json").read_text())
+    res = types.SimpleNamespace(results=body, metrics=body["metrics"],
+                                markdown=(out / "report.md").read_text())  # fmt: skip
     hold = res.results["claims"]["hold"]
     assert hold and all(hold.values()), res.results["claims"]["text"]
     for text in res.results["claims"]["text"].values():
@@ -236,20 +244,18 @@ def _check_quick(mod, tmp_path):
     assert m["train_epochs"]["paper"] == mod.PAPER.epochs
     assert 0 <= m["depth_success_rate"]["value"] <= 1
     assert math.isfinite(m["z_error_mm_mean"]["value"])
-    assert {"bin", "atot_vs_otsu", "error_vs_epoch", "z_errors", "pick_runs"} <= set(res.figures)
+    for fig in ("bin", "atot_vs_otsu", "error_vs_epoch", "z_errors", "pick_runs"):
+        assert (out / "figures" / f"{mod.NAME}-{fig}.png").stat().st_size > 0
+        assert f"figures/{mod.NAME}-{fig}.png" in res.markdown
     picks = res.results["picks"]["net"]
     assert len(picks["picked_per_bin"]) == mod.QUICK.n_bins
     for a in picks["attempts"]:  # never a NaN pick
         assert a["outcome"] in hema.PICK_OUTCOMES
         if "p_base" in a:
             assert np.all(np.isfinite(a["p_base"]))
-    out = tmp_path / "rep"
-    write_report(out, [res])
-    body = json.loads((out / "results.json").read_text())
     assert body["experiment"] == mod.NAME and body["config"]["paper"] == mod.QUICK.paper
-    assert REQUIRED <= set(body["metrics"])
     assert set(body["metrics"]["depth_success_rate"]) == {"value", "paper", "unit"}
-    assert (out / "figures" / f"{mod.NAME}-pick_runs.png").stat().st_size > 0
+    assert (out / mod.NAME / "export.json").is_file()
     _check_binjax_row(mod, res, body)
     _check_counts(mod, res, body)
     return res
@@ -332,14 +338,14 @@ def _check_counts(mod, res, body):
 
 
 @pytest.mark.slow
-def test_hema_cobra_quick_makes_its_claims(tmp_path):
-    res = _check_quick(hema_cobra, tmp_path)
+def test_hema_cobra_quick_makes_its_claims(reproduce_quick):
+    res = _check_quick(hema_cobra, reproduce_quick)
     assert len(res.results["depth"]) == 2  # Table 1's and the text's readings
 
 
 @pytest.mark.slow
-def test_hema_scara_quick_makes_its_claims(tmp_path):
-    res = _check_quick(hema_scara, tmp_path)
+def test_hema_scara_quick_makes_its_claims(reproduce_quick):
+    res = _check_quick(hema_scara, reproduce_quick)
     assert len(res.results["depth"]) == 1
 
 

@@ -40,14 +40,14 @@ def _binjax(*args) -> list[str]:
 
 
 @pytest.mark.slow
-def test_reproduce_export_serve_robot_sim_100_bins(tmp_path):
+def test_reproduce_export_serve_robot_sim_100_bins(tmp_path, reproduce_quick):
     from binjax.depth import hema_locate
     from binjax.export import reference_pick
     from binjax.io import read_cameramodel
     from binjax.runtime import judge_pick, pose_from_wire, read_bundle
 
-    reports, bundle, bins = tmp_path / "reports", tmp_path / "bundle", tmp_path / "bins"
-    assert main(["reproduce", "hema-cobra", "--quick", "--out", str(reports)]) == 0
+    bundle, bins = tmp_path / "bundle", tmp_path / "bins"
+    reports = reproduce_quick("hema-cobra")  # binjax reproduce hema-cobra --quick, once a session
     run_dir = reports / "hema-cobra"
     assert (run_dir / "export.json").is_file()
     assert main(["export", "--from", str(run_dir), "--out", str(bundle)]) == 0
