@@ -32,6 +32,7 @@ LAYERS = {
     "depth": 4,
     "pick": 4,
     "synth": 5,
+    "joint": 5,
     "viz": 5,
     "experiments": 6,
     "export": 6,

@@ -8,6 +8,7 @@ from . import dualarm as dualarm
 from . import handeye as handeye
 from . import hema_cobra as hema_cobra
 from . import hema_scara as hema_scara
+from . import joint as joint
 from ._report import ExperimentResult as ExperimentResult
 from ._report import check_report_dir as check_report_dir
 from ._report import write_report as write_report
@@ -18,6 +19,7 @@ REGISTRY = {
     "dualarm": dualarm,
     "hema-cobra": hema_cobra,
     "hema-scara": hema_scara,
+    "joint": joint,
 }
 
 __all__ = [
@@ -29,5 +31,6 @@ __all__ = [
     "handeye",
     "hema_cobra",
     "hema_scara",
+    "joint",
     "write_report",
 ]

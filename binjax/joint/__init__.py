@@ -1,0 +1,33 @@
+"""The joint fit: a stereo rig, its hand-eye chain and the robot's touch-offs in one objective.
+
+``fit_sequential`` runs today's tools in turn (``calibrate``, then ``calibrate_handeye`` with
+the intrinsics frozen); ``fit_joint`` minimises one least-squares objective over every
+camera, the camera-to-camera pose, the hand-eye, the target's anchor pose, the robot's pose
+errors and the touched points, with its covariance carried into each pick
+(``RigChain.pick``). ``synthetic_joint`` draws such a problem with known truth.
+"""
+
+from .. import _jax  # noqa: F401
+from ._fit import MAX_REACH_M as MAX_REACH_M
+from ._fit import JointData as JointData
+from ._fit import RigChain as RigChain
+from ._fit import check_data as check_data
+from ._fit import fit_joint as fit_joint
+from ._fit import fit_sequential as fit_sequential
+from ._model import BLOCKS as BLOCKS
+from ._synth import JointTruth as JointTruth
+from ._synth import Picks as Picks
+from ._synth import synthetic_joint as synthetic_joint
+
+__all__ = [
+    "BLOCKS",
+    "MAX_REACH_M",
+    "JointData",
+    "JointTruth",
+    "Picks",
+    "RigChain",
+    "check_data",
+    "fit_joint",
+    "fit_sequential",
+    "synthetic_joint",
+]
