@@ -61,10 +61,12 @@ class Config:
     tolerance_mm: float = 2.0
     touch_counts: tuple = (0, 1, 2, 4, 8, 16)
     touch_seeds: int = 5
+    cases: tuple = ("arm", "scara")
 
 
-QUICK = Config(seeds=3, n_views=12, n_picks=40, touch_counts=(0, 1, 4), touch_seeds=2)
-SMOKE = Config(seeds=2, n_views=10, n_picks=20, touch_counts=(0, 1, 4), touch_seeds=1)
+QUICK = Config(seeds=3, n_views=12, n_picks=40, touch_counts=(0, 1, 4), touch_seeds=1)
+# the notebook's test run: one arm seed, no touch-off curve (each set-up compiles its fits)
+SMOKE = Config(seeds=1, n_views=8, n_picks=20, touch_counts=(), cases=("arm",))
 
 
 def _draw(key, cfg: Config, case: str, n_touch: int | None = None):
@@ -179,7 +181,7 @@ def touch_curve(key, cfg: Config, *, progress: bool = True) -> list[dict]:
     translation error along z and overall (mean over ``touch_seeds`` draws, mm)."""
     out = []
     keys = jax.random.split(key, cfg.touch_seeds)
-    n_max = max(cfg.touch_counts, default=0)
+    n_max = max(cfg.n_touch, *cfg.touch_counts)  # compare's shapes: its compiled fits reused
     draws = [_draw(k, cfg, "scara", n_touch=n_max) for k in keys]
     for n in tqdm(cfg.touch_counts, desc="SCARA touch-offs", disable=not progress):
         ez, et, refused = [], [], None
@@ -217,12 +219,14 @@ def figure(results: dict, curve: list[dict]):
     ax[0].set(xlabel="sequential pick error (mm)", ylabel="joint pick error (mm)",
               title="pick-point error from the calibration, per seed")  # fmt: skip
     ax[0].legend()
-    p, sig = results["arm"]["_map"]
+    p, sig = next(iter(results.values()))["_map"]
     sc = ax[1].scatter(1e3 * p[:, 0], 1e3 * p[:, 1], c=sig, cmap="viridis", s=20)
     fig.colorbar(sc, ax=ax[1], label="pick sigma (mm, 3-D)")
-    ax[1].set(xlabel="base x (mm)", ylabel="base y (mm)", title="arm: joint pick sigma, last seed",
+    ax[1].set(xlabel="base x (mm)", ylabel="base y (mm)", title="joint pick sigma, last seed",
               aspect="equal")  # fmt: skip
     pts = [c for c in curve if c["refused"] is None]
+    if not pts:
+        ax[2].set_axis_off()
     ax[2].plot([c["touch_offs"] for c in pts], [c["z_error_mm"] for c in pts], "o-", label="z")
     ax[2].plot([c["touch_offs"] for c in pts], [c["translation_error_mm"] for c in pts], "s-",
                label="|t|")  # fmt: skip
@@ -236,8 +240,9 @@ def figure(results: dict, curve: list[dict]):
 def run(cfg: Config, *, key) -> ExperimentResult:
     """Run the comparison (module docstring) with PRNG ``key``."""
     k_arm, k_scara, k_curve = jax.random.split(key, 3)
-    res = {"arm": compare(k_arm, cfg, "arm"), "scara": compare(k_scara, cfg, "scara")}
-    curve = touch_curve(k_curve, cfg)
+    keys = {"arm": k_arm, "scara": k_scara}
+    res = {case: compare(keys[case], cfg, case) for case in cfg.cases}
+    curve = touch_curve(k_curve, cfg) if cfg.touch_counts else []
     resolved = [c for c in curve if c["refused"] is None and c["z_error_mm"] < 0.5]
     needed = min((c["touch_offs"] for c in resolved), default=None)
     full = cfg.seeds >= 20
@@ -250,7 +255,7 @@ def run(cfg: Config, *, key) -> ExperimentResult:
         "sigma_honest": all(
             SIGMA_RATIO[0] <= r["sigma_ratio_joint"] <= SIGMA_RATIO[1] for r in res.values()
         ),
-        "scara_touch_offs": needed is not None
+        "scara_touch_offs": None if not curve else needed is not None
         and curve[0]["touch_offs"] == 0 and curve[0]["refused"] is not None,
     }  # fmt: skip
     text = {
@@ -295,12 +300,13 @@ def run(cfg: Config, *, key) -> ExperimentResult:
             f" ({', '.join(p for p, ok in r['no_worse'].items() if not ok) or 'all'}"
             f"{' worse' if not all(r['no_worse'].values()) else ''}).\n"
         )
-    md.append("SCARA touch-offs: " + "; ".join(
+    md.append("SCARA touch-offs (not run)" if not curve else "SCARA touch-offs: " + "; ".join(
         f"{c['touch_offs']}: refused" if c["refused"] else
         f"{c['touch_offs']}: z {c['z_error_mm']:.3f} mm, |t| {c['translation_error_mm']:.3f} mm"
         for c in curve) + f". Needed for z within 0.5 mm: {needed}.\n")  # fmt: skip
-    md.append("Claims:\n\n" + "\n".join(f"- {text[k]}: {'holds' if v else 'NOT MET'}"
-                                          for k, v in hold.items()) + "\n")  # fmt: skip
+    verdict = {None: "not run", True: "holds", False: "NOT MET"}
+    md.append("Claims:\n\n" + "\n".join(f"- {text[k]}: {verdict[v]}" for k, v in hold.items())
+              + "\n")  # fmt: skip
     fig = figure(res, curve)
     for r in res.values():
         r.pop("_map")
@@ -317,7 +323,7 @@ def run(cfg: Config, *, key) -> ExperimentResult:
             metrics[f"{case}_pick_error_mm_{m}"] = metric(r[m]["pick_error_mm"], "mm")
             metrics[f"{case}_pick_success_rate_{m}"] = metric(r[m]["pick_success_rate"], "fraction")
         metrics[f"{case}_sigma_ratio_joint"] = metric(r["sigma_ratio_joint"], "ratio")  # fmt: skip
-    for m in ("sequential", "joint"):  # the issue's names: the arm's figures
+    for m in ("sequential", "joint"):  # the headline names: the arm set-up's figures
         key_t = f"handeye_translation_error_mm_{m}"
         metrics[key_t] = metrics[f"arm_{key_t}"]
         metrics[f"pick_error_mm_{m}"] = metrics[f"arm_pick_error_mm_{m}"]
