@@ -12,10 +12,11 @@ import pytest
 
 from binjax.errors import InputError
 from binjax.experiments import joint as joint_experiment
-from binjax.joint import (  # the objective's internals, for the gradient checks
+from binjax.joint import (  # _fit, _model: the objective's internals, for the gradient checks
     _fit,
     _model,
     check_data,
+    fit_joint,
     synthetic_joint,
 )
 
@@ -127,3 +128,27 @@ def test_joint_quick_makes_its_claims(reproduce_quick):
     curve = body["touch_curve"]
     assert curve[0]["touch_offs"] == 0 and "touch-offs instead" in curve[0]["refused"]
     assert (out / "figures" / "joint-joint.png").stat().st_size > 0
+
+
+def test_outliers_are_dropped_and_the_fit_is_the_clean_one():
+    """3 % of camera 1's target points moved by 15 px: the rule drops exactly those, and the
+    hand-eye lands within one reported sigma of the fit to the clean data; without the rule
+    it is several sigmas off (so the test can fail)."""
+    clean, _, _ = synthetic_joint(jax.random.key(5), n_views=6, n_touch=4, n_picks=1)
+    rng = np.random.default_rng(0)
+    q, seen = clean.q.copy(), clean.seen
+    idx = np.flatnonzero(seen[1].ravel() > 0)
+    bad = rng.choice(idx, size=int(0.03 * idx.size), replace=False)
+    flat = q[1].reshape(-1, 2)
+    flat[bad] += 15.0 * np.stack([np.cos(bad), np.sin(bad)], axis=1)
+    q[1] = flat.reshape(q[1].shape)
+    dirty = dataclasses.replace(clean, q=q)
+    ref = fit_joint(clean, mode="eye-in-hand", lensmodel=LENS)
+    fit = fit_joint(dirty, mode="eye-in-hand", lensmodel=LENS, seed=ref)
+    raw = fit_joint(dirty, mode="eye-in-hand", lensmodel=LENS, seed=ref, outlier_sigma=np.inf)
+    assert fit.n_outliers == bad.size and raw.n_outliers == 0
+    sig_t = np.sqrt(np.diag(ref.covariance))[slice(*ref.layout["hand_eye"])][3:]
+    d_fit = np.abs(fit.T_hand_eye[:3, 3] - ref.T_hand_eye[:3, 3]) / sig_t
+    d_raw = np.abs(raw.T_hand_eye[:3, 3] - ref.T_hand_eye[:3, 3]) / sig_t
+    assert d_fit.max() < 1.0, d_fit
+    assert d_raw.max() > 3.0, d_raw

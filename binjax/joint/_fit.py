@@ -215,6 +215,7 @@ class RigChain:
         chi2_dof: sum of squared whitened rows / degrees of freedom (1 when the stated
             sigmas are right), or None.
         steps, converged: of the joint LM solve (sequential: the hand-eye solve's).
+        n_outliers: observed points the outlier rule dropped (joint; 0 sequential).
     """
 
     method: str
@@ -232,6 +233,7 @@ class RigChain:
     chi2_dof: float | None
     steps: int
     converged: bool
+    n_outliers: int
     _d: dict = dataclasses.field(repr=False, compare=False)
 
     def pick(self, u0, u1, bin: int = 0, *, sigma_px: float | None = None):
@@ -276,7 +278,7 @@ class RigChain:
             "baseline_m": float(np.linalg.norm(self.rt_cam_cam0[0, 3:])),
             names[0]: self.T_hand_eye.tolist(), names[1]: self.T_anchor_target.tolist(),
             "sigma": self.sigma(), "chi2_dof": self.chi2_dof,
-            "steps": self.steps, "converged": self.converged,
+            "steps": self.steps, "converged": self.converged, "n_outliers": self.n_outliers,
         }  # fmt: skip
 
 
@@ -306,7 +308,7 @@ def fit_sequential(
     return _chain("sequential", mode, lensmodel, d, None, None, he.steps, he.converged)
 
 
-def _chain(method, mode, lensmodel, d, cov, chi2_dof, steps, converged) -> RigChain:
+def _chain(method, mode, lensmodel, d, cov, chi2_dof, steps, converged, n_out=0) -> RigChain:
     n_views = d["q"].shape[1]
     T_bins = None
     if d["n_bins"]:
@@ -324,7 +326,8 @@ def _chain(method, mode, lensmodel, d, cov, chi2_dof, steps, converged) -> RigCh
         rt_cam_cam0=np.asarray(d["ext0"]), T_hand_eye=H, T_anchor_target=G,
         T_base_flange_bin=T_bins, touch_points=np.asarray(d["X0"]),
         rt_bench=np.asarray(d["bench0"]) if d["bench0"].shape[0] else None, covariance=cov,
-        layout=lay, chi2_dof=chi2_dof, steps=int(steps), converged=bool(converged), _d=d,
+        layout=lay, chi2_dof=chi2_dof, steps=int(steps), converged=bool(converged),
+        n_outliers=int(n_out), _d=d,
     )  # fmt: skip
 
 
@@ -370,7 +373,8 @@ def fit_joint(
     mode: str,
     lensmodel: str,
     seed: RigChain | None = None,
-    rounds: int = 3,
+    rounds: int = 5,
+    outlier_sigma: float = 5.0,
     max_steps: int = 200,
 ) -> RigChain:
     """One least-squares fit of every camera, the camera-to-camera pose, the hand-eye, the
@@ -385,8 +389,12 @@ def fit_joint(
        the touch-offs resolve it here).
     2. Observability at the seed: the column-scaled Jacobian's relative singular values;
        below ``RANK_RTOL`` an InputError names the free blocks (a SCARA without touch-offs).
-    3. ``optimistix.LevenbergMarquardt`` (dense) on the columns scaled to unit norm at the
-       seed, re-linearised ``rounds`` times (each round recentres the reference).
+    3. ``optimistix.LevenbergMarquardt`` (dense) on the columns scaled to unit norm, at
+       most ``rounds`` rounds (each recentres the reference); after each, a point whose
+       |error| exceeds ``outlier_sigma`` robust sigmas (1.4826 MAD of the target
+       coordinates; the touch points' scaled by ``touch_sigma_px / sigma_px``) is dropped
+       (it may come back); the rounds stop once the points in use are stable and the step
+       moved nothing. ``inf`` disables the rule.
     4. Covariance ``(J^T J)^-1`` at the optimum under the stated sigmas, and chi^2 / dof.
 
     Raises:
@@ -414,6 +422,7 @@ def fit_joint(
     J = np.asarray(_model.jacobian_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
     _observability(J, d)
     steps, converged = 0, False
+    seen = {k: np.asarray(d[k]).copy() for k in ("w", "bw", "uw")}
     for _ in range(max(1, rounds)):
         norms = np.linalg.norm(J, axis=0)
         scale = jnp.asarray(1.0 / np.where(norms > 0, norms, 1.0))
@@ -421,15 +430,36 @@ def fit_joint(
                                  max_steps=max_steps)  # fmt: skip
         steps += int(k)
         d = _recentre(d, np.asarray(y), mode, lensmodel)
+        still = np.abs(np.asarray(y) * norms).max() < 1e-6  # the step moved nothing
+        weights = _inliers(d, seen, data, outlier_sigma, mode, lensmodel)
+        changed = any(not np.array_equal(weights[k], d[k]) for k in weights)
+        d = {**d, **weights}
         J = np.asarray(_model.jacobian_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
-        if np.abs(np.asarray(y) * norms).max() < 1e-6:  # the step moved nothing: converged
+        if still and not changed:
             break
     r = np.asarray(_model.residuals_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
     cov = np.linalg.inv(J.T @ J)
     n_rows = 2 * d["w"].sum() + 2 * d["bw"].sum() + 2 * d["uw"].sum() + (d["X_info"] > 0).sum()
     n_fit = n - _model.layout(d)["robot_poses"].stop + _model.layout(d)["robot_poses"].start
     chi2_dof = float((r**2).sum() - _pose_rows2(r, d)) / max(float(n_rows - n_fit), 1.0)
-    return _chain("joint", mode, lensmodel, d, cov, chi2_dof, steps, bool(converged))
+    n_out = int(sum(seen[k].sum() - d[k].sum() for k in seen))
+    return _chain("joint", mode, lensmodel, d, cov, chi2_dof, steps, bool(converged), n_out)
+
+
+def _inliers(d, seen, data: JointData, outlier_sigma, mode, lensmodel) -> dict:
+    """The weights ``w``, ``bw``, ``uw`` after the outlier rule at the current estimate."""
+    if not np.isfinite(outlier_sigma):
+        return {k: v.copy() for k, v in seen.items()}
+    y0 = jnp.zeros(_model.n_params(d))
+    e = [
+        np.asarray(x) for x in _model.pixel_errors_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel)
+    ]
+    coords = np.concatenate([e[0][seen["w"] > 0].ravel(), e[1][seen["bw"] > 0].ravel()])
+    s = 1.4826 * np.median(np.abs(coords)) if coords.size else float(data.sigma_px)
+    s_touch = s * float(data.touch_sigma_px) / float(data.sigma_px)
+    limit = {"w": outlier_sigma * s, "bw": outlier_sigma * s, "uw": outlier_sigma * s_touch}
+    return {k: seen[k] * (np.linalg.norm(ek, axis=-1) <= limit[k])
+            for k, ek in zip(("w", "bw", "uw"), e, strict=True)}  # fmt: skip
 
 
 def _pose_rows2(r, d):

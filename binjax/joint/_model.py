@@ -135,17 +135,27 @@ def touch_pixels(y, d, *, mode: str, lensmodel: str):
     return _to_cams(p_cam0, intr, ext, lensmodel)
 
 
-def residuals(y, d, *, mode: str, lensmodel: str):
-    """Every residual row (see the module docstring), one flat vector."""
+def pixel_errors(y, d, *, mode: str, lensmodel: str):
+    """Predicted minus observed pixels, unweighted: (target views (n_cams, n_views, n_points,
+    2), bench views (n_cams, n_bench, n_points, 2), touch-offs (n_cams, n_touch, 2))."""
     s = layout(d)
-    e_t = (target_pixels(y, d, mode=mode, lensmodel=lensmodel) - d["q"]) * d["w"][..., None]
-    e_u = (touch_pixels(y, d, mode=mode, lensmodel=lensmodel) - d["u"]) * d["uw"][..., None]
-    X = d["X0"] + y[s["touch_offs"]].reshape(-1, 3)
-    e_x = (X - d["X_meas"]) * d["X_info"]  # X_info = 1 / sigma (0 where not measured)
+    e_t = target_pixels(y, d, mode=mode, lensmodel=lensmodel) - d["q"]
+    e_u = touch_pixels(y, d, mode=mode, lensmodel=lensmodel) - d["u"]
     rt_b = d["bench0"] + y[s["bench_poses"]].reshape(-1, 6)
     intr, ext = unpack(y, d)[:2]
     p_b = jax.vmap(lambda rt: jax.vmap(transform_point_rt, (None, 0))(rt, d["p"]))(rt_b)
-    e_b = (_to_cams(p_b, intr, ext, lensmodel) - d["bq"]) * d["bw"][..., None]
+    e_b = _to_cams(p_b, intr, ext, lensmodel) - d["bq"]
+    return e_t, e_b, e_u
+
+
+def residuals(y, d, *, mode: str, lensmodel: str):
+    """Every residual row (see the module docstring), one flat vector."""
+    s = layout(d)
+    e_t, e_b, e_u = pixel_errors(y, d, mode=mode, lensmodel=lensmodel)
+    e_t, e_b = e_t * d["w"][..., None], e_b * d["bw"][..., None]
+    e_u = e_u * d["uw"][..., None]
+    X = d["X0"] + y[s["touch_offs"]].reshape(-1, 3)
+    e_x = (X - d["X_meas"]) * d["X_info"]  # X_info = 1 / sigma (0 where not measured)
     dpose = d["dpose0"] + y[s["robot_poses"]].reshape(-1, 6)
     free = d["pose_free"]
     e_p = jnp.where(free > 0, dpose * d["pose_info"], dpose)
@@ -181,6 +191,7 @@ def _cost(y, d, *, mode, lensmodel):
 
 
 residuals_jit = jax.jit(residuals, static_argnames=("mode", "lensmodel"))
+pixel_errors_jit = jax.jit(pixel_errors, static_argnames=("mode", "lensmodel"))
 jacobian_jit = jax.jit(jax.jacfwd(residuals), static_argnames=("mode", "lensmodel"))
 cost_jit = jax.jit(_cost, static_argnames=("mode", "lensmodel"))
 grad_jit = jax.jit(jax.grad(_cost), static_argnames=("mode", "lensmodel"))
