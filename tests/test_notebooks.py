@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+import jax
 import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
@@ -22,6 +23,10 @@ def test_notebook_runs(path, monkeypatch, tmp_path):
     assert argv0 in ("python", "python3", sys.executable), argv0
     monkeypatch.setenv("BINJAX_QUICK", "1")
     monkeypatch.setenv("BINJAX_OUT", str(tmp_path))  # where the notebook writes files
+    # the kernel keeps its compiled programs in the session's cache (tests/conftest.py), so
+    # a notebook whose quick config has a test's shapes reuses what that test compiled
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", jax.config.jax_compilation_cache_dir)
+    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
     nb = nbformat.read(path, as_version=4)
     for cell in nb.cells:
         if cell.cell_type == "code":

@@ -65,8 +65,9 @@ class Config:
 
 
 QUICK = Config(seeds=3, n_views=12, n_picks=40, touch_counts=(0, 1, 4), touch_seeds=1)
-# the notebook's test run: one arm seed, no touch-off curve (each set-up compiles its fits)
-SMOKE = Config(seeds=1, n_views=8, n_picks=20, touch_counts=(), cases=("arm",))
+# the notebook's test run: one arm seed at QUICK's shapes (its compiled fits are reused from
+# the compilation cache), no touch-off curve
+SMOKE = Config(seeds=1, n_views=12, n_picks=20, touch_counts=(), cases=("arm",))
 
 
 def _draw(key, cfg: Config, case: str, n_touch: int | None = None):
