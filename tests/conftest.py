@@ -13,23 +13,21 @@ jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 
-_REPRODUCED: dict[str, Path] = {}
-
-
 @pytest.fixture(scope="session")
 def reproduce_quick(tmp_path_factory):
     """``get(name)``: the report directory of ``binjax reproduce NAME --quick`` (key 0),
     run once per session for each experiment: the tests that read the same quick run (its
     claims, the end-to-end export -> serve) share it instead of running it again."""
+    done: dict[str, Path] = {}
 
     def get(name: str) -> Path:
-        if name not in _REPRODUCED:
+        if name not in done:
             from binjax.cli import main
 
             out = tmp_path_factory.mktemp(f"reproduce-{name}") / "reports"
             assert main(["reproduce", name, "--quick", "--out", str(out)]) == 0
-            _REPRODUCED[name] = out
-        return _REPRODUCED[name]
+            done[name] = out
+        return done[name]
 
     return get
 

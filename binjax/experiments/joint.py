@@ -28,6 +28,7 @@ from ..errors import InputError
 from ..joint import fit_joint, fit_sequential, synthetic_joint
 from ._report import ExperimentResult, metric, table_md
 from ._stats import wilson
+from .handeye import hand_eye_error
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -90,8 +91,7 @@ def _typed_height(key, truth, cfg: Config, case: str) -> float | None:
 
 def errors(chain, truth, picks, cfg: Config) -> dict:
     """One estimate's errors against the truth (mm, deg, px) and its picks."""
-    dR = truth.T_hand_eye[:3, :3].T @ chain.T_hand_eye[:3, :3]
-    ang = np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0)))
+    e_he = hand_eye_error(chain.T_hand_eye, truth.T_hand_eye)
     e_cal, e_all, z, sig = [], [], [], []
     for i in range(len(picks.bin)):
         p, cov = chain.pick(picks.u0[i], picks.u1[i], picks.bin[i])
@@ -111,10 +111,8 @@ def errors(chain, truth, picks, cfg: Config) -> dict:
         "focal_error_px": float(f_err),
         "centre_error_px": float(c_err),
         "baseline_error_mm": float(1e3 * abs(b)),
-        "handeye_rotation_error_deg": float(ang),
-        "handeye_translation_error_mm": float(
-            1e3 * np.linalg.norm(chain.T_hand_eye[:3, 3] - truth.T_hand_eye[:3, 3])
-        ),
+        "handeye_rotation_error_deg": float(np.degrees(np.linalg.norm(e_he[:3]))),
+        "handeye_translation_error_mm": float(1e3 * np.linalg.norm(e_he[3:])),
         "pick_error_mm": float(e_cal.mean()),
         "pick_error_with_pixel_noise_mm": float(e_all.mean()),
         "picks_ok": int((e_all <= cfg.tolerance_mm).sum()),
@@ -138,17 +136,15 @@ def compare(key, cfg: Config, case: str, *, progress: bool = True) -> dict:
     """Sequential vs joint over ``cfg.seeds`` draws of one case: per-seed errors and their
     summary (means, the paired pick-error difference's 95 % interval, sigma ratio)."""
     rows = {"sequential": [], "joint": []}
-    last = None
     keys = jax.random.split(key, cfg.seeds)
     for k in tqdm(keys, desc=f"joint fit: {case}", disable=not progress):
         data, truth, picks = _draw(k, cfg, case)
-        robot, mode = CASES[case]
+        _, mode = CASES[case]
         seq = fit_sequential(data, mode=mode, lensmodel=LENSMODEL,
                              target_height_m=_typed_height(k, truth, cfg, case))  # fmt: skip
         joint = fit_joint(data, mode=mode, lensmodel=LENSMODEL, seed=seq)
         rows["sequential"].append(errors(seq, truth, picks, cfg))
         rows["joint"].append(errors(joint, truth, picks, cfg))
-        last = (joint, picks)
     out = {"seeds": cfg.seeds}
     for method, rs in rows.items():
         out[method] = {p: float(np.mean([r[p] for r in rs])) for p in PARAMETERS}
@@ -172,8 +168,7 @@ def compare(key, cfg: Config, case: str, *, progress: bool = True) -> dict:
         for m, rs in rows.items()
     }
     out["no_worse"] = {p: out["joint"][p] <= out["sequential"][p] for p in PARAMETERS}
-    joint, picks = last
-    out["_map"] = (picks.p_base, rows["joint"][-1]["pick_sigma_mm"])
+    out["_map"] = (picks.p_base, rows["joint"][-1]["pick_sigma_mm"])  # the last seed's
     return out
 
 
@@ -184,15 +179,22 @@ def touch_curve(key, cfg: Config, *, progress: bool = True) -> list[dict]:
     keys = jax.random.split(key, cfg.touch_seeds)
     n_max = max(cfg.n_touch, *cfg.touch_counts)  # compare's shapes: its compiled fits reused
     draws = [_draw(k, cfg, "scara", n_touch=n_max) for k in keys]
+    # the sequential seed ignores the touch-offs: one per draw, its unresolved height at 0
+    # as fit_joint seeds it itself (0 touch-offs go through fit_joint's own refusal)
+    seeds = {}
     for n in tqdm(cfg.touch_counts, desc="SCARA touch-offs", disable=not progress):
         ez, et, refused = [], [], None
-        for data, truth, _ in draws:
+        for i, (data, truth, _) in enumerate(draws):
+            if n and i not in seeds:
+                seeds[i] = fit_sequential(data, mode="eye-to-hand", lensmodel=LENSMODEL,
+                                          target_height_m=0.0)  # fmt: skip
             # the first n touch-offs located (the rest unseen: one shape, one compiled fit)
             seen = np.asarray(data.touch_seen).copy()
             seen[:, n:] = 0.0
             data = dataclasses.replace(data, touch_seen=seen)
             try:
-                fit = fit_joint(data, mode="eye-to-hand", lensmodel=LENSMODEL)
+                fit = fit_joint(data, mode="eye-to-hand", lensmodel=LENSMODEL,
+                                seed=seeds[i] if n else None)  # fmt: skip
             except InputError as err:
                 refused = str(err)
                 break

@@ -10,12 +10,14 @@ covariance ``(J^T J)^-1`` (rows whitened by the stated sigmas) carries into ever
 """
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ..base import T_from_Rt
 from ..calib import HandeyeOptions, calibrate, calibrate_handeye
 from ..camera import check_lensmodel
 from ..errors import InputError
@@ -154,10 +156,8 @@ def problem_data(
     """The arrays of ``_model`` linearised at the given estimate (y = 0 is that estimate)."""
     n_touch = np.shape(data.touch_base)[0]
     A = np.asarray(data.T_base_flange, dtype=np.float64)
-    n_bins = 0
-    if data.T_base_flange_bin is not None and n_touch:
-        A_bin = np.asarray(data.T_base_flange_bin, np.float64)
-        A, n_bins = np.concatenate([A, A_bin]), A_bin.shape[0]
+    if data.T_base_flange_bin is not None and n_touch:  # the bin poses follow the views'
+        A = np.concatenate([A, np.asarray(data.T_base_flange_bin, np.float64)])
     sig6 = data.pose_sigma6()
     free = (sig6 > 0).astype(np.float64)
     info6 = np.where(free > 0, 1.0 / np.where(free > 0, sig6, 1.0), 0.0)
@@ -186,12 +186,11 @@ def problem_data(
         d["bq"] = np.asarray(data.bench_q, np.float64)
         d["bw"] = np.asarray(data.bench_seen, np.float64)
         d["bench0"] = np.asarray(rt_bench, np.float64).reshape(-1, 6)
-    d["n_bins"] = n_bins  # python int: not an array (popped before jit)
     return d
 
 
 def _jax(d: dict) -> dict:
-    return {k: jnp.asarray(v) for k, v in d.items() if k != "n_bins"}
+    return {k: jnp.asarray(v) for k, v in d.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,13 +235,18 @@ class RigChain:
     n_outliers: int
     _d: dict = dataclasses.field(repr=False, compare=False)
 
+    @functools.cached_property
+    def _dj(self) -> dict:
+        """``_d`` on the device once, for every pick."""
+        return _jax(self._d)
+
     def pick(self, u0, u1, bin: int = 0, *, sigma_px: float | None = None):
         """A pick point seen at pixels ``u0`` (camera 0) and ``u1`` (camera 1) of bin image
         ``bin``: ((3,) base-frame point, m; (3, 3) covariance, m^2, or None).
 
         The covariance is the joint estimate's ``J_y C J_y^T`` plus the pixels' own noise
         ``sigma_px^2 J_u J_u^T`` (default the touch points' ``touch_sigma_px``)."""
-        d = _jax(self._d)
+        d = self._dj
         y = jnp.zeros(_model.n_params(d))
         p, Jy, Ju = _model.pick_jacobians(
             y, d, jnp.asarray(u0, float), jnp.asarray(u1, float), int(bin),
@@ -311,15 +315,11 @@ def fit_sequential(
 def _chain(method, mode, lensmodel, d, cov, chi2_dof, steps, converged, n_out=0) -> RigChain:
     n_views = d["q"].shape[1]
     T_bins = None
-    if d["n_bins"]:
+    if d["A"].shape[0] > n_views:  # the bin images' poses, corrected
         *_, R_A, t_A, _ = _model.unpack(jnp.zeros(_model.n_params(d)), _jax(d))
-        T_bins = np.tile(np.eye(4), (d["n_bins"], 1, 1))
-        T_bins[:, :3, :3] = np.asarray(R_A)[n_views:]
-        T_bins[:, :3, 3] = np.asarray(t_A)[n_views:]
-    H = np.eye(4)
-    H[:3, :3], H[:3, 3] = d["R_H0"], d["t_H0"]
-    G = np.eye(4)
-    G[:3, :3], G[:3, 3] = d["R_G0"], d["t_G0"]
+        T_bins = T_from_Rt(np.asarray(R_A)[n_views:], np.asarray(t_A)[n_views:])
+    H = T_from_Rt(d["R_H0"], d["t_H0"])
+    G = T_from_Rt(d["R_G0"], d["t_G0"])
     lay = {k: [s.start, s.stop] for k, s in _model.layout(d).items()}
     return RigChain(
         method=method, mode=mode, lensmodel=lensmodel, intrinsics=np.asarray(d["intr0"]),
@@ -419,29 +419,34 @@ def fit_joint(
     )  # fmt: skip
     n = _model.n_params(d)
     y0 = jnp.zeros(n)
-    J = np.asarray(_model.jacobian_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
+    dj = _jax(d)
+    J = np.asarray(_model.jacobian_jit(y0, dj, mode=mode, lensmodel=lensmodel))
     _observability(J, d)
     steps, converged = 0, False
     seen = {k: np.asarray(d[k]).copy() for k in ("w", "bw", "uw")}
     for _ in range(max(1, rounds)):
         norms = np.linalg.norm(J, axis=0)
         scale = jnp.asarray(1.0 / np.where(norms > 0, norms, 1.0))
-        y, k, converged = _solve(_jax(d), y0, scale, mode=mode, lensmodel=lensmodel,
+        y, k, converged = _solve(dj, y0, scale, mode=mode, lensmodel=lensmodel,
                                  max_steps=max_steps)  # fmt: skip
         steps += int(k)
-        d = _recentre(d, np.asarray(y), mode, lensmodel)
+        d = _recentre(d, dj, np.asarray(y))
         still = np.abs(np.asarray(y) * norms).max() < 1e-6  # the step moved nothing
         weights = _inliers(d, seen, data, outlier_sigma, mode, lensmodel)
         changed = any(not np.array_equal(weights[k], d[k]) for k in weights)
         d = {**d, **weights}
-        J = np.asarray(_model.jacobian_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
+        dj = _jax(d)
+        J = np.asarray(_model.jacobian_jit(y0, dj, mode=mode, lensmodel=lensmodel))
         if still and not changed:
             break
-    r = np.asarray(_model.residuals_jit(y0, _jax(d), mode=mode, lensmodel=lensmodel))
+    r = np.asarray(_model.residuals_jit(y0, dj, mode=mode, lensmodel=lensmodel))
     cov = np.linalg.inv(J.T @ J)
+    # every row counts (the pose priors too); each pose parameter brings its own prior row,
+    # so the degrees of freedom are the other rows less the other parameters
     n_rows = 2 * d["w"].sum() + 2 * d["bw"].sum() + 2 * d["uw"].sum() + (d["X_info"] > 0).sum()
-    n_fit = n - _model.layout(d)["robot_poses"].stop + _model.layout(d)["robot_poses"].start
-    chi2_dof = float((r**2).sum() - _pose_rows2(r, d)) / max(float(n_rows - n_fit), 1.0)
+    poses = _model.layout(d)["robot_poses"]
+    n_fit = n - (poses.stop - poses.start)
+    chi2_dof = float((r**2).sum()) / max(float(n_rows - n_fit), 1.0)
     n_out = int(sum(seen[k].sum() - d[k].sum() for k in seen))
     return _chain("joint", mode, lensmodel, d, cov, chi2_dof, steps, bool(converged), n_out)
 
@@ -462,17 +467,11 @@ def _inliers(d, seen, data: JointData, outlier_sigma, mode, lensmodel) -> dict:
             for k, ek in zip(("w", "bw", "uw"), e, strict=True)}  # fmt: skip
 
 
-def _pose_rows2(r, d):
-    """The sum of squares of the robot-pose prior rows (the last ones), which carry as many
-    rows as parameters and so leave the degrees of freedom as they are."""
-    n_pose = d["A"].shape[0] * 6
-    return float((r[-n_pose:] ** 2).sum()) if n_pose else 0.0
-
-
-def _recentre(d: dict, y: np.ndarray, mode: str, lensmodel: str) -> dict:
-    """``d`` with the reference moved to ``y`` (so that y = 0 is the new estimate)."""
-    intr, ext, R_H, t_H, R_G, t_G, R_A, t_A, X = (
-        np.asarray(x) for x in _model.unpack(jnp.asarray(y), _jax(d))
+def _recentre(d: dict, dj: dict, y: np.ndarray) -> dict:
+    """``d`` (``dj``: the same on the device) with the reference moved to ``y`` (so that
+    y = 0 is the new estimate)."""
+    intr, ext, R_H, t_H, R_G, t_G, _, _, X = (
+        np.asarray(x) for x in _model.unpack(jnp.asarray(y), dj)
     )
     dpose = d["dpose0"] + y[_model.layout(d)["robot_poses"]].reshape(-1, 6) * d["pose_free"]
     bench = d["bench0"] + y[_model.layout(d)["bench_poses"]].reshape(-1, 6)

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..base import invert_T
 from ..calib import DEFAULT_RIG, synthetic_capture, synthetic_handeye
 from ..camera import project
 from ..lie import R_from_r
@@ -47,17 +48,23 @@ class Picks:
     p_base: np.ndarray
 
 
+def _inside(u):
+    """1 where pixels (..., 2) lie at least 2 px inside the image (``IMAGERSIZE``)."""
+    w, h = IMAGERSIZE
+    return ((u[..., 0] > 2) & (u[..., 0] < w - 3) & (u[..., 1] > 2) & (u[..., 1] < h - 3)).astype(
+        np.float64
+    )
+
+
 def _pixels(p_cam0, intr, rt10):
     """(2, n, 2) pixels of camera-0 points in both cameras, and (2, n) in-image flags."""
     p1 = p_cam0 @ np.asarray(R_from_r(jnp.asarray(rt10[:3]))).T + rt10[3:]
     out, ok = [], []
     for p, a in ((p_cam0, intr[0]), (p1, intr[1])):
         u = np.asarray(project(jnp.asarray(p), jnp.asarray(a), lensmodel=LENSMODEL))
-        w, h = IMAGERSIZE
-        ok.append((p[:, 2] > 0.05) & (u[:, 0] > 2) & (u[:, 0] < w - 3) & (u[:, 1] > 2)
-                  & (u[:, 1] < h - 3))  # fmt: skip
+        ok.append((p[:, 2] > 0.05) * _inside(u))
         out.append(u)
-    return np.stack(out), np.stack(ok).astype(np.float64)
+    return np.stack(out), np.stack(ok)
 
 
 def _points_in_view(rng, n, intr0):
@@ -105,7 +112,7 @@ def synthetic_joint(
     A_true, A_meas = np.asarray(cap.T_base_flange_true), np.asarray(cap.T_base_flange)
     p = np.asarray(cap.p_target)
     # camera 1's view of the target through the true chain (camera 0's pixels as drawn)
-    B = np.linalg.inv(H)[None] @ (np.linalg.inv(A_true) if mode == "eye-in-hand" else A_true)
+    B = invert_T(H)[None] @ (invert_T(A_true) if mode == "eye-in-hand" else A_true)
     B = B @ G[None]
     p_cam0 = np.einsum("nij,pj->npi", B[:, :3, :3], p) + B[:, None, :3, 3]
     q1, ok1 = _pixels(p_cam0.reshape(-1, 3), intr, rt10)
@@ -144,10 +151,7 @@ def synthetic_joint(
     if n_bench:
         _, bq_true, bq = synthetic_capture(jax.random.fold_in(key, 1), n_views=n_bench,
                                            noise_px=noise_px)  # fmt: skip
-        bq, bq_true = np.asarray(bq), np.asarray(bq_true)
-        w, h = IMAGERSIZE
-        bs = ((bq_true[..., 0] > 2) & (bq_true[..., 0] < w - 3) & (bq_true[..., 1] > 2)
-              & (bq_true[..., 1] < h - 3)).astype(np.float64)  # fmt: skip
+        bq, bs = np.asarray(bq), _inside(np.asarray(bq_true))
     deg = (0.0, 0.0, pose_noise_deg) if robot == "scara" else pose_noise_deg
     data = JointData(
         q=q, seen=seen, p_target=p, T_base_flange=A_meas, imagersizes=(IMAGERSIZE, IMAGERSIZE),
