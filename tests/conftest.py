@@ -32,6 +32,28 @@ def reproduce_quick(tmp_path_factory):
     return get
 
 
+@pytest.fixture(scope="session")
+def synth_capture(tmp_path_factory):
+    """``get(rig)``: the folder of ``binjax synth calib --target chessboard_9x6_25mm --n 16
+    --seed 2 --rig RIG --encoder-noise 0.002 0.02`` (arm6), rendered once per session for
+    each rig: the hand-eye and the joint command-line tests read the same capture."""
+    done: dict[str, Path] = {}
+
+    def get(rig: str) -> Path:
+        if rig not in done:
+            from binjax.cli import main
+
+            out = tmp_path_factory.mktemp(f"capture-{rig}") / "syn"
+            argv = ["synth", "calib", "--target", "chessboard_9x6_25mm", "--n", "16",
+                    "--seed", "2", "--rig", rig, "--encoder-noise", "0.002", "0.02",
+                    "--out", str(out)]  # fmt: skip
+            assert main(argv) == 0
+            done[rig] = out
+        return done[rig]
+
+    return get
+
+
 @pytest.fixture
 def realdata() -> Path:
     """The shared real-data folder (``<repo>/../shared/realdata``); skips the test if absent."""

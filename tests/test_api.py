@@ -28,6 +28,9 @@ SUBPACKAGES = [
     "binjax.stereo",
     "binjax.runtime",
     "binjax.export",
+    "binjax.joint",
+    "binjax.texture",
+    "binjax.classify",
 ]
 
 

@@ -54,7 +54,7 @@ def test_round_trip(tmp_path, setup, name):
     np.testing.assert_allclose(b.transforms["T_cam1_cam0"], T10, atol=1e-15)
     assert b.golden["left"].shape == (480, 640) and b.golden["left"][0, 0] == 7
     m = b.manifest
-    assert m["schema_version"] == "2.0.0" and m["units"]["length"] == "m"
+    assert m["schema_version"] == "2.1.0" and m["units"]["length"] == "m"
     assert {"T_base_cam0", "T_flange_cam0", "T_cam1_cam0"} <= set(m["transforms"])
 
 
@@ -125,7 +125,7 @@ def _edit_manifest(tmp_path, src, name, edit, *, sign=True):
 def test_versions(tmp_path, setup):
     src = _write(tmp_path / "src", setup)
     d = _edit_manifest(tmp_path, src, "v3", lambda m: m.update(schema_version="3.0.0"))
-    with pytest.raises(BundleError, match=r"3\.0\.0 is a newer major.*\(2\.0\.0\)"):
+    with pytest.raises(BundleError, match=r"3\.0\.0 is a newer major.*\(2\.1\.0\)"):
         read_bundle(d)
     # schema 1 had no manifest signature and an optional golden pair: refused, re-export
     d = _edit_manifest(tmp_path, src, "v1", lambda m: m.update(schema_version="1.0.0"))
@@ -150,6 +150,8 @@ BAD_FIELDS = [
     ("safety.max_age_s", lambda m: m["safety"].update(max_age_s=-1)),
     ("safety.frame", lambda m: m["safety"].update(frame="cam0")),
     ("golden.left", lambda m: m["golden"].update(left=5)),
+    ("uncertainty", lambda m: m.update(uncertainty=3)),
+    ("safety.max_sigma_mm", lambda m: m.update(uncertainty="weights.npz")),
     ("files.weights.npz", lambda m: m["files"].update({"weights.npz": "zz"})),
     ("files", lambda m: m.update(files=[])),
     ("binjax_version", lambda m: m.pop("binjax_version")),

@@ -130,11 +130,18 @@ def test_joint_quick_makes_its_claims(reproduce_quick):
     assert (out / "figures" / "joint-joint.png").stat().st_size > 0
 
 
-def test_outliers_are_dropped_and_the_fit_is_the_clean_one():
+@pytest.fixture(scope="module")
+def arm_fit():
+    """A small eye-in-hand draw (key 5) and its joint fit."""
+    clean, truth, picks = synthetic_joint(jax.random.key(5), n_views=6, n_touch=4, n_picks=3)
+    return clean, truth, picks, fit_joint(clean, mode="eye-in-hand", lensmodel=LENS)
+
+
+def test_outliers_are_dropped_and_the_fit_is_the_clean_one(arm_fit):
     """3 % of camera 1's target points moved by 15 px: the rule drops exactly those, and the
     hand-eye lands within one reported sigma of the fit to the clean data; without the rule
     it is several sigmas off (so the test can fail)."""
-    clean, _, _ = synthetic_joint(jax.random.key(5), n_views=6, n_touch=4, n_picks=1)
+    clean, _, _, ref = arm_fit
     rng = np.random.default_rng(0)
     q, seen = clean.q.copy(), clean.seen
     idx = np.flatnonzero(seen[1].ravel() > 0)
@@ -143,7 +150,6 @@ def test_outliers_are_dropped_and_the_fit_is_the_clean_one():
     flat[bad] += 15.0 * np.stack([np.cos(bad), np.sin(bad)], axis=1)
     q[1] = flat.reshape(q[1].shape)
     dirty = dataclasses.replace(clean, q=q)
-    ref = fit_joint(clean, mode="eye-in-hand", lensmodel=LENS)
     fit = fit_joint(dirty, mode="eye-in-hand", lensmodel=LENS, seed=ref)
     raw = fit_joint(dirty, mode="eye-in-hand", lensmodel=LENS, seed=ref, outlier_sigma=np.inf)
     assert fit.n_outliers == bad.size and raw.n_outliers == 0
@@ -152,3 +158,34 @@ def test_outliers_are_dropped_and_the_fit_is_the_clean_one():
     d_raw = np.abs(raw.T_hand_eye[:3, 3] - ref.T_hand_eye[:3, 3]) / sig_t
     assert d_fit.max() < 1.0, d_fit
     assert d_raw.max() > 3.0, d_raw
+
+
+def test_the_sigma_map_is_the_pick_covariance_at_its_nodes(arm_fit):
+    """RigChain.project and RigChain.pick invert each other (a node's pixels triangulate back
+    to the node, 1e-9 m), the projection of the true points lies within 1 px of their exact
+    pixels, the map's covariance at a node is pick's at that node's pixels, and the runtime's
+    interpolation returns it there (and stays between its neighbours off the nodes)."""
+    from binjax.runtime._uncertainty import pick_covariance
+
+    _, _, picks, fit = arm_fit
+    b = int(picks.bin[0])
+    u = fit.project(picks.p_base[picks.bin == b], b)
+    np.testing.assert_allclose(u[0], picks.u0_true[picks.bin == b], atol=1.0)
+    np.testing.assert_allclose(u[1], picks.u1_true[picks.bin == b], atol=1.0)
+    p = picks.p_base[0]
+    lo, hi = p - [0.02, 0.03, 0.01], p + [0.02, 0.03, 0.01]
+    m = fit.sigma_map(lo, hi, shape=(3, 4, 2), bin=b)
+    assert m["cov"].shape == (3, 4, 2, 3, 3)
+    for idx in [(0, 0, 0), (1, 2, 1), (2, 3, 0)]:
+        shape = (3, 4, 2)
+        X = np.array([np.linspace(lo[a], hi[a], shape[a])[idx[a]] for a in range(3)])
+        uk = fit.project(X[None], b)
+        pt, C = fit.pick(uk[0, 0], uk[1, 0], b)
+        np.testing.assert_allclose(pt, X, atol=1e-9)
+        np.testing.assert_allclose(m["cov"][idx], C, rtol=1e-9, atol=1e-16)
+        np.testing.assert_allclose(pick_covariance(m, X), C, rtol=1e-9, atol=1e-16)
+    mid = pick_covariance(m, 0.5 * (lo + hi))
+    s = np.sqrt(np.linalg.eigvalsh(m["cov"].reshape(-1, 3, 3))[:, -1])
+    assert s.min() - 1e-12 <= np.sqrt(np.linalg.eigvalsh(mid)[-1]) <= s.max() + 1e-12
+    with pytest.raises(InputError, match="max > min"):
+        fit.sigma_map(hi, lo)

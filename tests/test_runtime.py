@@ -364,3 +364,63 @@ def test_hema_parity_with_the_jax_pipeline_golden_and_100_bins(tmp_path, setup):
             worst = max(worst, float(np.max(np.abs(a - c) / np.maximum(np.abs(c), 1e-3))))
     assert found >= 90, found
     assert worst <= 1e-6, worst
+
+
+def _linear_sigma_map(setup, s0_mm, slope_mm2_per_m):
+    """A sigma map whose variance (every axis) is linear in x: s0^2 + slope (x - lo_x) mm^2,
+    so its trilinear interpolation is exact anywhere and sqrt of it is the pick's sigma."""
+    lo = np.asarray(setup["safety"]["box_min_m"]) - 0.01
+    hi = np.asarray(setup["safety"]["box_max_m"]) + 0.01
+    xs = np.linspace(lo[0], hi[0], 5)
+    var = 1e-6 * (s0_mm**2 + slope_mm2_per_m * (xs - lo[0]))  # m^2
+    cov = np.zeros((5, 3, 2, 3, 3))
+    cov[..., 0, 0] = cov[..., 1, 1] = cov[..., 2, 2] = var[:, None, None]
+    return {"lo": lo, "hi": hi, "cov": cov}, xs, var
+
+
+def test_the_sigma_map_refuses_uncertain_picks(tmp_path, setup):
+    unc, xs, var = _linear_sigma_map(setup, 0.5, 12.0)
+    safety = {**setup["safety"], "max_sigma_mm": 1.5}
+    b = read_bundle(write_bundle(
+        tmp_path / "u", cameras=setup["cameras"], mount="flange",
+        transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
+        pipeline={"kind": "blob_stereo", "config": {}}, safety=safety,
+        golden=blank_golden(setup["cameras"][0]), uncertainty=unc,
+    ))  # fmt: skip
+    assert b.manifest["uncertainty"] == "uncertainty.npz" and b.uncertainty is not None
+    rng = np.random.default_rng(5)
+    n_refused = 0
+    for p in _random_points_base(rng, setup, 40):
+        loc = _truth_locate(setup, p)
+        pk = Picker(b, locate=lambda *a, loc=loc, **k: loc).pick(
+            np.zeros((480, 640), np.uint8), np.zeros((480, 640), np.uint8),
+            capture_time=time.time(),
+        )  # fmt: skip
+        want = 1e3 * np.sqrt(np.interp(p[0], xs, var))  # the variance is piecewise linear
+        assert pk["sigma_mm"] == pytest.approx(want, rel=1e-9)
+        assert pk["ok"] == (want <= 1.5), pk["reason"]
+        if not pk["ok"]:
+            n_refused += 1
+            assert pk["reason"].startswith("uncertain:") and "max_sigma_mm" in pk["reason"]
+    assert 0 < n_refused < 40  # both sides of the tolerance were drawn
+
+
+def test_a_sigma_map_needs_a_tolerance_and_the_whole_box(tmp_path, setup):
+    unc, _, _ = _linear_sigma_map(setup, 0.5, 0.0)
+    kw = dict(
+        cameras=setup["cameras"], mount="flange",
+        transforms={k: setup[k] for k in ("T_flange_cam0", "T_base_flange")},
+        pipeline={"kind": "blob_stereo", "config": {}},
+        golden=blank_golden(setup["cameras"][0]),
+    )  # fmt: skip
+    with pytest.raises(InputError, match="max_sigma_mm"):
+        write_bundle(tmp_path / "a", safety=setup["safety"], uncertainty=unc, **kw)
+    small = {**unc, "hi": unc["hi"] - [0.05, 0.0, 0.0]}
+    with pytest.raises(InputError, match="binjax joint --box"):
+        write_bundle(tmp_path / "b", safety={**setup["safety"], "max_sigma_mm": 1.0},
+                     uncertainty=small, **kw)  # fmt: skip
+    bad = {**unc, "cov": -unc["cov"]}
+    with pytest.raises(InputError, match="negative variance"):
+        write_bundle(tmp_path / "c", safety={**setup["safety"], "max_sigma_mm": 1.0},
+                     uncertainty=bad, **kw)  # fmt: skip
+    assert not any((tmp_path / n).exists() for n in "abc")

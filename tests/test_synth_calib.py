@@ -410,7 +410,7 @@ def _rot_deg(R):
     "rig_name, mode, key", [("stereo70", "eye-in-hand", "T_flange_cam0"),
                             ("fixed800", "eye-to-hand", "T_base_cam0")]
 )  # fmt: skip
-def test_handeye_through_the_synthetic_world(tmp_path, rig_name, mode, key):
+def test_handeye_through_the_synthetic_world(tmp_path, synth_capture, rig_name, mode, key):
     """``binjax synth calib`` (16 views, arm6, encoder noise 0.002 deg / 0.02 mm per axis,
     sensor noise on) then ``binjax handeye --pose-format matrix4x4`` with the true
     intrinsics: the hand-eye transform within 0.5 mm and 0.05 deg of truth.json's.
@@ -418,9 +418,7 @@ def test_handeye_through_the_synthetic_world(tmp_path, rig_name, mode, key):
     With the default 0.02 deg / 0.2 mm the error is ~0.05 deg / 0.75 mm on 16 views: the
     capture's rotations (tilt <= 35 deg, roll +-25 deg) are too small for hand-eye to average
     pose noise down (tests/test_handeye.py needs 64 views of wider rotations for that)."""
-    syn, he = tmp_path / "syn", tmp_path / "he"
-    assert _synth(["calib", "--target", CHESS, "--n", "16", "--seed", "2", "--rig", rig_name,
-                   "--encoder-noise", "0.002", "0.02", "--out", str(syn)]) == 0  # fmt: skip
+    syn, he = synth_capture(rig_name), tmp_path / "he"
     rc = cli.main(["handeye", "--target", CHESS, "--images", f"{syn}/*-left.png",
                    "--poses", f"{syn}/*-flange.txt", "--pose-format", "matrix4x4",
                    "--mode", mode, "--intrinsics", str(syn / "camera-0.cameramodel"),

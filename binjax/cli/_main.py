@@ -10,6 +10,7 @@ import sys
 
 from ._calibrate import add_calibrate_parsers
 from ._handeye import add_handeye_parser
+from ._joint import add_joint_parser
 from ._reproduce import add_reproduce_parser
 from ._runtime import add_runtime_parsers
 from ._stereo import add_stereo_parser
@@ -22,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     add_calibrate_parsers(sub)
     add_handeye_parser(sub)
+    add_joint_parser(sub)
     add_reproduce_parser(sub)
     add_synth_parsers(sub)
     add_runtime_parsers(sub)

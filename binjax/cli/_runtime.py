@@ -62,6 +62,7 @@ def _export(args) -> int:
         overrides=overrides,
         cameras_from=args.cameras,
         golden_pair=golden,
+        max_sigma_mm=args.max_sigma_mm,
         signing_key=_key(args),
         force=args.force,
     )
@@ -323,6 +324,13 @@ def add_runtime_parsers(subparsers) -> None:
     )
     e.add_argument("--approach-height", type=float, default=0.1, help="m (default 0.1)")
     e.add_argument("--max-age", type=float, default=1.0, help="s (default 1)")
+    e.add_argument(
+        "--max-sigma-mm",
+        type=float,
+        metavar="MM",
+        help="the gripper's tolerance: refuse picks whose 1-sigma (from a binjax joint"
+        " --from's sigma map) exceeds it",
+    )
     e.add_argument(
         "--golden",
         nargs=2,

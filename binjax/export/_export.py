@@ -1,6 +1,7 @@
 """Writing export bundles (``docs/bundle.md``) from fitted pipelines and run directories."""
 
 import datetime
+import io
 import json
 import math
 import os
@@ -115,6 +116,7 @@ def write_bundle(
     safety: dict,
     weights: dict | None = None,
     golden: dict | None = None,
+    uncertainty: dict | None = None,
     signing_key: bytes | None = None,
     force: bool = False,
     inputs=(),
@@ -146,6 +148,10 @@ def write_bundle(
             ``"locate"`` (the JAX pipeline's result on them) or ``"expected"`` (a dict with
             ``T_base_tool``, None for a pair that must give no pick). Required: the runtime
             self-tests on it before its first pose.
+        uncertainty: the pick sigma map ``{"lo", "hi", "cov"}`` (``binjax.joint.RigChain.
+            sigma_map``, covering the safety box), stored as ``uncertainty.npz``; then
+            ``safety.max_sigma_mm`` (the gripper's tolerance) is required and the runtime
+            refuses picks whose 1-sigma exceeds it.
         signing_key: the plant's key (``binjax.runtime.load_key``): ``manifest.sig`` is then
             an HMAC-SHA256 that only holders of the key can make; None: a plain sha256.
         force: replace an existing non-empty ``out`` that is a bundle (never anything else).
@@ -219,8 +225,6 @@ def write_bundle(
             files["cameras/rig.yml"] = p.read_bytes()
     wname = None
     if weights:
-        import io
-
         arrays = {k: np.asarray(v) for k, v in weights.items()}
         for k, v in arrays.items():
             if v.dtype.kind not in "fiub":
@@ -229,6 +233,12 @@ def write_bundle(
         np.savez(b, **arrays)
         wname = "weights.npz"
         files[wname] = b.getvalue()
+    uname = None
+    if uncertainty is not None:
+        b = io.BytesIO()
+        np.savez(b, **{k: np.asarray(uncertainty[k], np.float64) for k in ("lo", "hi", "cov")})
+        uname = "uncertainty.npz"
+        files[uname] = b.getvalue()
     expected = golden.get("expected")
     if expected is None and golden.get("locate") is not None:
         loc = golden["locate"]
@@ -265,6 +275,7 @@ def write_bundle(
         "transforms": tr,
         "safety": {"frame": "base", **{k: v for k, v in safety.items() if k != "frame"}},
         "golden": gentry,
+        "uncertainty": uname,
         "files": {k: sha256_hex(v) for k, v in sorted(files.items())},
     }
     manifest["safety"] = json.loads(json.dumps(manifest["safety"], default=_jsonable))
@@ -380,10 +391,12 @@ def export_from_run(
     overrides: dict | None = None,
     cameras_from: str | os.PathLike | None = None,
     golden_pair: tuple | None = None,
+    max_sigma_mm: float | None = None,
     signing_key: bytes | None = None,
     force: bool = False,
 ) -> Path:
-    """Export a bundle from what ``binjax reproduce``, ``calibrate`` or ``handeye`` wrote.
+    """Export a bundle from what ``binjax reproduce``, ``calibrate``, ``handeye`` or ``joint``
+    wrote.
 
     Each directory contributes what it has:
       - ``export.json`` (written by an experiment, e.g. hema-cobra): the whole bundle spec,
@@ -391,7 +404,9 @@ def export_from_run(
       - ``camera-K.cameramodel`` (``binjax calibrate``): the cameras;
       - ``report.json`` with ``T_flange_cam0`` / ``T_base_cam0`` (``binjax handeye``; the
         older keys ``T_flange_cam`` / ``T_base_cam`` are read too): the
-        hand-eye transform (camera 0).
+        hand-eye transform (camera 0);
+      - ``uncertainty.npz`` (``binjax joint --box``): the pick sigma map; the bundle then
+        needs the gripper's tolerance, ``max_sigma_mm`` (or ``safety.max_sigma_mm``).
 
     Args:
         run_dirs: one directory or several.
@@ -404,6 +419,8 @@ def export_from_run(
             not among ``run_dirs`` (e.g. a ``binjax calibrate`` output).
         golden_pair: ``(left, right)`` uint8 images of the cameras, the self-test pair when
             no ``export.json`` gives one (its expected pick: the runtime's own at export).
+        max_sigma_mm: the gripper's tolerance (mm): picks whose 1-sigma from the sigma map
+            exceeds it are refused (``safety.max_sigma_mm``).
         signing_key: the plant's key (``write_bundle``).
         force: replace an existing ``out``.
 
@@ -418,6 +435,7 @@ def export_from_run(
     carried: dict[Path, list] = {}  # directory -> the cameras it carries
     golden = None
     weights = None
+    uncertainty = None
     for d in dirs:
         if not d.is_dir():
             raise InputError(f"--from {d} is not a directory")
@@ -439,6 +457,12 @@ def export_from_run(
                     "right": cv2.imread(str(d / g["right"]), cv2.IMREAD_GRAYSCALE),
                 }
                 golden["locate"] = json.loads((d / g["locate"]).read_text())
+        if (d / "uncertainty.npz").is_file():
+            found = True
+            if uncertainty is not None:
+                raise InputError(f"two --from directories carry a sigma map; keep one ({d})")
+            with np.load(d / "uncertainty.npz", allow_pickle=False) as z:
+                uncertainty = {k: z[k] for k in z.files}
         cams = sorted(d.glob("camera-*.cameramodel"))
         rep = d / "report.json"
         hand = json.loads(rep.read_text()) if rep.is_file() else {}
@@ -472,6 +496,15 @@ def export_from_run(
             raise InputError(
                 f"the bundle needs '{k}' and no --from directory gave it; pass it as an option"
             )
+    if max_sigma_mm is not None:
+        if not max_sigma_mm > 0:
+            raise InputError(f"--max-sigma-mm must be > 0 (mm), got {max_sigma_mm}")
+        spec["safety"] = {**spec["safety"], "max_sigma_mm": float(max_sigma_mm)}
+    if uncertainty is not None and "max_sigma_mm" not in spec["safety"]:
+        raise InputError(
+            "a --from directory carries a pick sigma map (uncertainty.npz): give the gripper's"
+            " tolerance with --max-sigma-mm MM; nothing was written"
+        )
     cameras = [read_cameramodel(p) for p in _camera_source(carried, cameras_from)]
     if golden is None and golden_pair is not None:
         golden = {"left": golden_pair[0], "right": golden_pair[1]}
@@ -489,6 +522,7 @@ def export_from_run(
         safety=spec["safety"],
         weights=weights,
         golden=golden,
+        uncertainty=uncertainty,
         signing_key=signing_key,
         force=force,
         inputs=[*dirs] + ([cameras_from] if cameras_from is not None else []),

@@ -258,6 +258,61 @@ class RigChain:
         s = float(self._d["touch_sigma_px"]) if sigma_px is None else float(sigma_px)
         return p, Jy @ self.covariance @ Jy.T + s * s * Ju @ Ju.T
 
+    def project(self, X_base, bin: int = 0) -> np.ndarray:
+        """(n_cams, N, 2) pixels (px, (0, 0) the centre of the top-left pixel) of base-frame
+        points ``X_base`` ((N, 3), m) in bin image ``bin``, through the estimated chain."""
+        X = jnp.asarray(np.asarray(X_base, np.float64).reshape(-1, 3))
+        y = jnp.zeros(_model.n_params(self._d))
+        u = _model.base_pixels_jit(
+            y, self._dj, X, int(bin), mode=self.mode, lensmodel=self.lensmodel
+        )
+        return np.asarray(u)
+
+    def sigma_map(
+        self,
+        box_min_m,
+        box_max_m,
+        *,
+        shape: tuple[int, int, int] = (9, 9, 3),
+        bin: int = 0,
+        sigma_px: float | None = None,
+    ) -> dict:
+        """The pick covariance on a grid over a box of the base frame, for the runtime.
+
+        Each grid node ``X`` is projected into both cameras of bin image ``bin`` through the
+        estimate, and ``pick`` of those pixels gives its (3, 3) covariance (the estimate's
+        and the pixels' own noise). The runtime (``binjax.runtime.pick_sigma_mm``)
+        interpolates it trilinearly at a pick: a convex combination of covariances is one.
+
+        Args:
+            box_min_m, box_max_m: (3,) corners of the box (base frame, m), e.g. the bin's
+                safety box.
+            shape: grid nodes per axis (each >= 2).
+            bin: the bin image whose robot pose the picks are seen from (eye-in-hand).
+            sigma_px: the pick pixels' noise (default the touch-offs' ``touch_sigma_px``).
+
+        Returns:
+            ``{"lo": (3,), "hi": (3,), "cov": (nx, ny, nz, 3, 3) m^2}`` float64; the nodes
+            are ``linspace(lo[a], hi[a], shape[a])`` per axis a.
+        """
+        if self.covariance is None:
+            raise InputError(f"a {self.method} chain has no covariance to map; fit it jointly")
+        lo, hi = (np.asarray(v, np.float64).reshape(3) for v in (box_min_m, box_max_m))
+        if np.any(hi <= lo) or min(shape) < 2:
+            raise InputError(f"the box needs max > min on every axis and >= 2 nodes: {shape}")
+        axes = [np.linspace(lo[a], hi[a], shape[a]) for a in range(3)]
+        X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        u = self.project(X, bin)
+        y = jnp.zeros(_model.n_params(self._d))
+        _, Jy, Ju = _model.pick_jacobians_many(
+            y, self._dj, jnp.asarray(u[0]), jnp.asarray(u[1]), int(bin),
+            mode=self.mode, lensmodel=self.lensmodel,
+        )  # fmt: skip
+        Jy, Ju = np.asarray(Jy), np.asarray(Ju)
+        s = float(self._d["touch_sigma_px"]) if sigma_px is None else float(sigma_px)
+        C = Jy @ self.covariance @ Jy.transpose(0, 2, 1) + s * s * Ju @ Ju.transpose(0, 2, 1)
+        return {"lo": lo, "hi": hi, "cov": C.reshape(*shape, 3, 3)}
+
     def sigma(self) -> dict | None:
         """1-sigma of the hand-eye (deg, mm per axis) and each camera's intrinsics (px...)."""
         if self.covariance is None:
@@ -392,7 +447,8 @@ def fit_joint(
     3. ``optimistix.LevenbergMarquardt`` (dense) on the columns scaled to unit norm, at
        most ``rounds`` rounds (each recentres the reference); after each, a point whose
        |error| exceeds ``outlier_sigma`` robust sigmas (1.4826 MAD of the target
-       coordinates; the touch points' scaled by ``touch_sigma_px / sigma_px``) is dropped
+       coordinates; the touch points' scaled by ``touch_sigma_px / sigma_px``, and never
+       below ``touch_sigma_px`` itself) is dropped
        (it may come back); the rounds stop once the points in use are stable and the step
        moved nothing. ``inf`` disables the rule.
     4. Covariance ``(J^T J)^-1`` at the optimum under the stated sigmas, and chi^2 / dof.
@@ -461,7 +517,9 @@ def _inliers(d, seen, data: JointData, outlier_sigma, mode, lensmodel) -> dict:
     ]
     coords = np.concatenate([e[0][seen["w"] > 0].ravel(), e[1][seen["bw"] > 0].ravel()])
     s = 1.4826 * np.median(np.abs(coords)) if coords.size else float(data.sigma_px)
-    s_touch = s * float(data.touch_sigma_px) / float(data.sigma_px)
+    # the few touch points: the target's robust scale carried over, never below their stated
+    # sigma (a target detected far better than stated must not make them all outliers)
+    s_touch = max(s * float(data.touch_sigma_px) / float(data.sigma_px), float(data.touch_sigma_px))
     limit = {"w": outlier_sigma * s, "bw": outlier_sigma * s, "uw": outlier_sigma * s_touch}
     return {k: seen[k] * (np.linalg.norm(ek, axis=-1) <= limit[k])
             for k, ek in zip(("w", "bw", "uw"), e, strict=True)}  # fmt: skip

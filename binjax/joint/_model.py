@@ -135,6 +135,18 @@ def touch_pixels(y, d, *, mode: str, lensmodel: str):
     return _to_cams(p_cam0, intr, ext, lensmodel)
 
 
+def base_pixels(y, d, X, b, *, mode: str, lensmodel: str):
+    """(n_cams, *batch, 2) pixels of base-frame points ``X`` (*batch, 3; m) in bin image
+    ``b`` (eye-in-hand: at that image's robot pose; ignored eye-to-hand)."""
+    intr, ext, R_H, t_H, _, _, R_A, t_A, _ = unpack(y, d)
+    if mode == "eye-in-hand":
+        i = d["q"].shape[1] + b
+        p_cam0 = _cam0_from_base(X, R_H, t_H, R_A[i], t_A[i], mode)
+    else:
+        p_cam0 = _cam0_from_base(X, R_H, t_H, None, None, mode)
+    return _to_cams(p_cam0, intr, ext, lensmodel)
+
+
 def pixel_errors(y, d, *, mode: str, lensmodel: str):
     """Predicted minus observed pixels, unweighted: (target views (n_cams, n_views, n_points,
     2), bench views (n_cams, n_bench, n_points, 2), touch-offs (n_cams, n_touch, 2))."""
@@ -197,8 +209,10 @@ cost_jit = jax.jit(_cost, static_argnames=("mode", "lensmodel"))
 grad_jit = jax.jit(jax.grad(_cost), static_argnames=("mode", "lensmodel"))
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "lensmodel"))
-def pick_jacobians(y, d, u0, u1, b, *, mode: str, lensmodel: str):
+base_pixels_jit = jax.jit(base_pixels, static_argnames=("mode", "lensmodel"))
+
+
+def _pick_jacobians(y, d, u0, u1, b, *, mode: str, lensmodel: str):
     """(point (3,), d point / d y (3, n), d point / d [u0, u1] (3, 4)) of ``pick_point``."""
 
     def f(y, u):
@@ -206,3 +220,13 @@ def pick_jacobians(y, d, u0, u1, b, *, mode: str, lensmodel: str):
 
     u = jnp.concatenate([u0, u1])
     return f(y, u), jax.jacfwd(f, argnums=0)(y, u), jax.jacfwd(f, argnums=1)(y, u)
+
+
+pick_jacobians = jax.jit(_pick_jacobians, static_argnames=("mode", "lensmodel"))
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "lensmodel"))
+def pick_jacobians_many(y, d, u0, u1, b, *, mode: str, lensmodel: str):
+    """``pick_jacobians`` for (N, 2) pixel pairs of one bin image (vmapped)."""
+    f = functools.partial(_pick_jacobians, mode=mode, lensmodel=lensmodel)
+    return jax.vmap(f, in_axes=(None, None, 0, 0, None))(y, d, u0, u1, b)

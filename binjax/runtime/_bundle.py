@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import InputError
 from ._camera_np import CameraNP, parse_cameramodel, parse_opencv_yaml
 
-SCHEMA_VERSION = "2.0.0"
+SCHEMA_VERSION = "2.1.0"
 MANIFEST = "manifest.json"
 SIGNATURE = "manifest.sig"
 #: the most a bundle may hold, unpacked (bytes); ``BINJAX_MAX_BUNDLE_MB`` raises it
@@ -289,6 +289,12 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
         c.fail("safety.max_age_s", "a number > 0", s["max_age_s"])
     if "max_tilt_rad" in s and c.number(s, "max_tilt_rad", "safety.max_tilt_rad", lo=0.0) > 1.0:
         c.fail("safety.max_tilt_rad", "a tilt in [0, 1] rad (at most 57 deg)", s["max_tilt_rad"])
+    unc = c.get(manifest, "uncertainty", "uncertainty", str, "a file name or null", optional=True)
+    if unc is not None and (
+        "max_sigma_mm" not in s or c.number(s, "max_sigma_mm", "safety.max_sigma_mm", lo=0.0) <= 0
+    ):
+        c.fail("safety.max_sigma_mm", "the gripper's tolerance (mm, > 0) beside a sigma map",
+               s.get("max_sigma_mm"))  # fmt: skip
     g = c.get(manifest, "golden", "golden", dict, "an object (a golden pair is required)")
     for k in ("left", "right", "expected"):
         c.get(g, k, f"golden.{k}", str, "a file name")
@@ -298,7 +304,7 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
             c.fail(f"files.{name}", "64 lowercase hex digits (sha256)", h)
         if name == MANIFEST or name.startswith("/") or ".." in Path(name).parts or "\\" in name:
             c.fail(f"files.{name}", "a relative path inside the bundle", name)
-    refs = [pipe.get("weights")] + [
+    refs = [pipe.get("weights"), unc] + [
         cam.get(k) for cam in cams for k in ("cameramodel", "opencv_yaml")
     ]
     refs += list(g.values())
@@ -306,6 +312,41 @@ def validate_manifest(manifest, *, source: str = "bundle") -> dict:
         if r is not None and r not in files:
             raise BundleError(f"{source}: {r!r} is referenced by the manifest but not in 'files'")
     return {"transforms": transforms, "box_min_m": lo, "box_max_m": hi}
+
+
+#: the sigma map's arrays in ``uncertainty.npz``
+MAP_KEYS = ("lo", "hi", "cov")
+
+
+def _check_sigma_map(m: dict, box_min_m, box_max_m, *, source: str = "uncertainty") -> dict:
+    """Validate a sigma map and that it covers the safety box; return it as float64 arrays.
+
+    Raises:
+        BundleError: a missing / misshapen array, a non-finite or non-symmetric covariance,
+            a negative variance, or a map that does not cover the box (named).
+    """
+    missing = [k for k in MAP_KEYS if k not in m]
+    if missing:
+        raise BundleError(f"{source}: the sigma map lacks {missing} (lo, hi, cov)")
+    lo, hi = (np.asarray(m[k], np.float64) for k in ("lo", "hi"))
+    C = np.asarray(m["cov"], np.float64)
+    if lo.shape != (3,) or hi.shape != (3,) or np.any(hi <= lo):
+        raise BundleError(f"{source}: lo and hi must be (3,) with hi > lo, got {lo}, {hi}")
+    if C.ndim != 5 or C.shape[3:] != (3, 3) or min(C.shape[:3]) < 2:
+        raise BundleError(f"{source}: cov must be (nx, ny, nz, 3, 3), n >= 2, got {C.shape}")
+    if not np.all(np.isfinite(C)) or np.abs(C - C.swapaxes(-1, -2)).max() > 1e-15:
+        raise BundleError(f"{source}: cov must be finite and symmetric")
+    if np.linalg.eigvalsh(C).min() < -1e-15:
+        raise BundleError(f"{source}: cov has a negative variance; re-export the bundle")
+    lo_b, hi_b = np.asarray(box_min_m, np.float64), np.asarray(box_max_m, np.float64)
+    if np.any(lo > lo_b + 1e-9) or np.any(hi < hi_b - 1e-9):
+        raise BundleError(
+            f"{source}: the sigma map covers {np.round(1e3 * lo, 1).tolist()} to"
+            f" {np.round(1e3 * hi, 1).tolist()} mm but the safety box is"
+            f" {np.round(1e3 * lo_b, 1).tolist()} to {np.round(1e3 * hi_b, 1).tolist()} mm;"
+            " map the whole box (binjax joint --box)"
+        )
+    return {"lo": lo, "hi": hi, "cov": C}
 
 
 @dataclasses.dataclass
@@ -320,6 +361,7 @@ class Bundle:
         weights: name -> np.ndarray (plain numeric arrays) or {}.
         golden: {"left": uint8 (H, W), "right": uint8 (H, W), "expected": dict}.
         box_min_m, box_max_m: (3,) float64 safety box in the base frame (m).
+        uncertainty: the sigma map (``lo``, ``hi``, ``cov``; see ``_uncertainty``) or None.
     """
 
     source: str
@@ -330,6 +372,7 @@ class Bundle:
     golden: dict
     box_min_m: np.ndarray
     box_max_m: np.ndarray
+    uncertainty: dict | None = None
 
     @property
     def kind(self) -> str:
@@ -522,6 +565,9 @@ def read_bundle(path: str | os.PathLike, *, signing_key: bytes | None = None) ->
                 f" is calibrated for {want[::-1]}; the cameras and the images do not belong"
                 " together"
             )
-    return Bundle(
-        str(path), manifest, cameras, tr, weights, golden, parsed["box_min_m"], parsed["box_max_m"]
-    )
+    lo, hi = parsed["box_min_m"], parsed["box_max_m"]
+    unc = manifest.get("uncertainty")
+    if unc is not None:
+        m = load_weights_npz(files[unc], source=f"{source}: {unc}")
+        unc = _check_sigma_map(m, lo, hi, source=f"{source}: {unc}")
+    return Bundle(str(path), manifest, cameras, tr, weights, golden, lo, hi, unc)

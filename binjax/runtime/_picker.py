@@ -10,6 +10,7 @@ from ..errors import InputError
 from ._bundle import Bundle
 from ._camera_np import unproject_to_depth_np
 from ._pipelines import get_pipeline
+from ._uncertainty import pick_sigma_mm
 
 
 def check_envelope(
@@ -160,6 +161,15 @@ class Picker:
         if why is None or not why.startswith("nan"):
             yaw = math.atan2(T[1, 0], T[0, 0]) if yaw is None else yaw
             out.update(T_base_tool=T.tolist(), p_base_m=T[:3, 3].tolist(), yaw_rad=yaw)
+        if why is None and self.bundle.uncertainty is not None:
+            sig = pick_sigma_mm(self.bundle.uncertainty, T[:3, 3])
+            out["sigma_mm"] = sig
+            tol = float(s["max_sigma_mm"])
+            if not sig <= tol:
+                why = (
+                    f"uncertain: the pick's 1-sigma is {sig:.2f} mm (worst direction), over the"
+                    f" gripper's tolerance {tol:.2f} mm (safety.max_sigma_mm)"
+                )
         out["ok"], out["reason"] = why is None, why
         return out
 
@@ -175,8 +185,10 @@ class Picker:
 
         Returns:
             dict: ``ok`` (bool), ``reason`` (None or why not: ``not_found: ...``, ``nan: ...``,
-            ``outside_envelope: ...``, ``tilted: ...``, ``stale_image: ...``,
-            ``future_image: ...``), ``T_base_tool`` ((4, 4) list,
+            ``outside_envelope: ...``, ``tilted: ...``, ``uncertain: ...`` (the bundle's
+            sigma map puts the pick's 1-sigma over ``safety.max_sigma_mm``),
+            ``stale_image: ...``, ``future_image: ...``), ``sigma_mm`` (with a sigma map),
+            ``T_base_tool`` ((4, 4) list,
             tool z down, m, base frame), ``p_base_m``, ``yaw_rad``, ``capture_time``,
             ``age_s``, ``objects_remaining`` (the pipeline's estimate, or the other segmented
             regions), ``locate`` (the pipeline's raw result).
