@@ -1,5 +1,6 @@
 """Shared pytest fixtures. binjax computes in float64: enable it before any test imports jax."""
 
+import os
 from pathlib import Path
 
 import jax
@@ -7,10 +8,46 @@ import pytest
 
 jax.config.update("jax_enable_x64", True)
 # Identical programs compiled by different jit wrappers (and by CLI subprocesses) are reused.
-_CACHE = Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"
+# One folder per pytest-xdist worker: JAX writes cache entries without a lock, so two
+# processes must not share one (a reader could meet a half-written entry).
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "main")
+_CACHE = Path(__file__).resolve().parents[1] / ".pytest_cache" / f"jax-{_WORKER}"
 _CACHE.mkdir(parents=True, exist_ok=True)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
+# pytest-xdist (``-n``, ``--dist loadgroup`` in pyproject.toml): a worker runs a whole module
+# (so a module-scoped fixture is built once), except the modules below, whose tests stand
+# alone and spread over the workers; tests that read the same session fixture's run share one
+# worker through an explicit ``xdist_group`` (the quick reproductions, the rendered captures).
+_SPREAD = {"test_notebooks"}
+# the slowest groups first, so no worker is left with one of them at the end
+_FIRST = ("test_notebooks", "hema-cobra", "hema-scara", "test_dualarm_experiment", "joint",
+          "capture-fixed800", "test_stereo_plane", "test_synth_calib",
+          "test_hema_experiments")  # fmt: skip
+
+
+def _group(item) -> str:
+    m = item.get_closest_marker("xdist_group")
+    if m is not None:
+        return m.args[0] if m.args else m.kwargs["name"]
+    return item.module.__name__.rsplit(".", 1)[-1]
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per core, at most 4 (each holds a JAX process and its
+    notebook kernels; more buys little on the suite's few long groups)."""
+    return max(1, min(os.cpu_count() or 1, 4))
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = item.module.__name__.rsplit(".", 1)[-1]
+        if item.get_closest_marker("xdist_group") is None and name not in _SPREAD:
+            item.add_marker(pytest.mark.xdist_group(_group(item)))
+    rank = {g: i for i, g in enumerate(_FIRST)}
+    items.sort(key=lambda it: rank.get(_group(it), len(rank)))  # stable: file order otherwise
 
 
 @pytest.fixture(scope="session")

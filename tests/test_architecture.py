@@ -35,6 +35,7 @@ LAYERS = {
     "synth": 5,
     "joint": 5,
     "classify": 5,
+    "recycle": 5,
     "viz": 5,
     "experiments": 6,
     "export": 6,

@@ -338,12 +338,14 @@ def _check_counts(mod, res, body):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("hema-cobra")  # with test_pick_e2e: one quick run per session
 def test_hema_cobra_quick_makes_its_claims(reproduce_quick):
     res = _check_quick(hema_cobra, reproduce_quick)
     assert len(res.results["depth"]) == 2  # Table 1's and the text's readings
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("hema-scara")
 def test_hema_scara_quick_makes_its_claims(reproduce_quick):
     res = _check_quick(hema_scara, reproduce_quick)
     assert len(res.results["depth"]) == 1

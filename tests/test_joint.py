@@ -110,6 +110,7 @@ def test_bad_input_is_refused_with_the_fix():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("joint")
 def test_joint_quick_makes_its_claims(reproduce_quick):
     """``binjax reproduce joint --quick`` (key 0): every claim holds on the quick config and
     the report states each one; the metrics the results promise are there."""

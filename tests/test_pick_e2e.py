@@ -40,6 +40,7 @@ def _binjax(*args) -> list[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("hema-cobra")  # reads the hema claims test's quick run
 def test_reproduce_export_serve_robot_sim_100_bins(tmp_path, reproduce_quick):
     from binjax.depth import hema_locate
     from binjax.export import reference_pick

@@ -406,6 +406,7 @@ def _rot_deg(R):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("capture-fixed800")  # the rendered captures, with test_joint_cli
 @pytest.mark.parametrize(
     "rig_name, mode, key", [("stereo70", "eye-in-hand", "T_flange_cam0"),
                             ("fixed800", "eye-to-hand", "T_base_cam0")]
@@ -433,3 +434,31 @@ def test_handeye_through_the_synthetic_world(tmp_path, synth_capture, rig_name, 
     H = np.linalg.inv(np.asarray(T_from_rt(m.rt_cam_ref)))  # rt_cam_ref = rt_cam_<ref>
     assert np.linalg.norm(H[:3, 3] - H_true[:3, 3]) < 5e-4
     assert _rot_deg(H[:3, :3].T @ H_true[:3, :3]) < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("capture-fixed800")  # the rendered captures, with test_joint_cli
+def test_handeye_with_both_cameras_in_one_chain(tmp_path, synth_capture, capsys):
+    """``binjax handeye --images LEFT --images RIGHT`` on the eye-in-hand capture above: both
+    cameras' intrinsics, rt_cam1_cam0 and the hand-eye from the images alone (no true
+    intrinsics given): the hand-eye within 0.25 mm and 0.05 deg of truth.json's (tighter than
+    the one-camera chain's 0.5 mm with the TRUE intrinsics), the baseline within 0.1 mm, and
+    each translation error within 3 of its reported sigmas."""
+    syn, he = synth_capture("stereo70"), tmp_path / "he"
+    rc = cli.main(["handeye", "--target", CHESS, "--images", f"{syn}/*-left.png",
+                   "--images", f"{syn}/*-right.png", "--poses", f"{syn}/*-flange.txt",
+                   "--pose-format", "matrix4x4", "--mode", "eye-in-hand", "--pose-sigma",
+                   "0.002", "0.02", "--sigma-px", "0.05", "--out", str(he)])  # fmt: skip
+    assert rc == 0
+    truth = json.loads((syn / "truth.json").read_text())
+    rep = json.loads((he / "report.json").read_text())
+    H, H_true = np.asarray(rep["T_flange_cam0"]), np.asarray(truth["T_flange_cam0"])
+    err = np.abs(H[:3, 3] - H_true[:3, 3])
+    assert np.linalg.norm(err) < 2.5e-4, err
+    assert np.all(1e3 * err < 3 * np.asarray(rep["sigma"]["hand_eye_translation_mm"]))
+    assert _rot_deg(H[:3, :3].T @ H_true[:3, :3]) < 0.05
+    cam1 = read_cameramodel(he / "camera-1.cameramodel")
+    true1 = read_cameramodel(syn / "camera-1.cameramodel")
+    b, b_true = (float(np.linalg.norm(np.asarray(c.rt_cam_ref)[3:])) for c in (cam1, true1))
+    assert abs(b - b_true) < 1e-4
+    assert "both cameras in one chain" in capsys.readouterr().out

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ._outdir import prepare_outdir, write_outdir
 
 
@@ -18,8 +19,13 @@ def _handeye(args) -> int:
 
     target = load_target(args.target)
     out = Path(args.out)
-    inputs = [args.images, args.poses, args.intrinsics]
+    inputs = [*args.images, args.poses, args.intrinsics]
+    if len(args.images) > 2:
+        raise InputError("--images: one pattern per camera, at most two (a stereo pair)")
     prepare_outdir(out, force=args.force, inputs=inputs)
+    if len(args.images) == 2:
+        return _handeye_stereo(args, target, out, inputs)
+    args.images = args.images[0]
     touch_off = None
     if args.touch_off is not None:
         touch_off = (args.touch_off[:3], args.touch_off[3:])
@@ -40,6 +46,65 @@ def _handeye(args) -> int:
     write_outdir(out, handeye_files(res, info), force=args.force, inputs=inputs)
     print(handeye_summary(res, info))
     print(f"  wrote {out}/")
+    return 0
+
+
+def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
+    """Both cameras' views in one chain: ``binjax.joint.fit_joint`` without touch-offs (the
+    intrinsics, ``rt_cam1_cam0``, the hand-eye and the robot's pose errors all free)."""
+    import glob
+
+    from ..calib import detect_views, pair_images_poses
+    from ..camera import CameraModel
+    from ..io import read_robot_poses, write_cameramodel
+    from ..joint import JointData, fit_joint
+    from ._joint import warn_chi2
+
+    if args.intrinsics is not None or args.target_height is not None or args.touch_off:
+        raise InputError(
+            "two --images patterns fit both cameras and the hand-eye in one chain, from these"
+            " images alone: drop --intrinsics / --target-height / --touch-off (a SCARA's"
+            " height: binjax joint --touch)"
+        )
+    q, seen, sizes, names, failed = detect_views(target, list(args.images))
+    files = sorted(Path(p) for p in glob.glob(args.poses))
+    if not files:
+        raise InputError(f"no pose files match {args.poses!r}; check the path and the quoting")
+    numbers, T = read_robot_poses(files if len(files) > 1 else files[0], fmt=args.pose_format)
+    by_name = {n: v for v, n in enumerate(names)}
+    paired, T, _ = pair_images_poses([Path(n) for n in names], numbers, T)
+    idx = [by_name[p.name] for p in paired]
+    n_cams = len(args.images)
+    data = JointData(
+        q=q[:, idx], seen=seen[:, idx], p_target=np.asarray(target.points, np.float64),
+        T_base_flange=T, imagersizes=tuple(tuple(s) for s in sizes),
+        touch_base=np.zeros((0, 3)), touch_q=np.zeros((n_cams, 0, 2)),
+        touch_seen=np.zeros((n_cams, 0)), touch_bin=np.zeros(0, np.int32),
+        sigma_px=args.sigma_px,
+        pose_sigma=None if args.pose_sigma is None else tuple(args.pose_sigma),
+    )  # fmt: skip
+    chain = fit_joint(data, mode=args.mode, lensmodel="opencv5")
+    warn_chi2(chain.chi2_dof, f"--sigma-px {args.sigma_px:g}")
+    rep = {**chain.report(), "target": target.name, "views": [names[i] for i in idx],
+           "failed_images": failed}  # fmt: skip
+    note = f"binjax handeye ({args.mode}, both cameras in one chain)"
+    cams = [CameraModel("opencv5", chain.intrinsics[k], sizes[k],
+                        np.zeros(6) if k == 0 else chain.rt_cam_cam0[k - 1])
+            for k in range(n_cams)]  # fmt: skip
+    out_files = {f"camera-{k}.cameramodel": (lambda p, c=c: write_cameramodel(p, c, note=note))
+                 for k, c in enumerate(cams)}  # fmt: skip
+    out_files["report.json"] = lambda p: p.write_text(json.dumps(rep, indent=2) + "\n")
+    write_outdir(out, out_files, force=args.force, inputs=inputs)
+    nH = "T_flange_cam0" if args.mode == "eye-in-hand" else "T_base_cam0"
+    H = np.asarray(rep[nH])
+    sig = rep["sigma"]["hand_eye_translation_mm"]
+    print(
+        f"binjax handeye: {args.mode}, both cameras in one chain, {len(idx)} views,"
+        f" target {target.name}; chi2/dof {chain.chi2_dof:.3f}, {chain.n_outliers} outliers\n"
+        f"  {nH}: t = {np.round(1e3 * H[:3, 3], 3).tolist()} mm"
+        f" (+- {np.round(sig, 3).tolist()}); baseline {1e3 * rep['baseline_m']:.3f} mm\n"
+        f"  wrote {out}/"
+    )
     return 0
 
 
@@ -108,7 +173,13 @@ def add_handeye_parser(sub) -> None:
         "handeye", help="hand-eye calibration of a camera and a robot from images and poses"
     )
     h.add_argument("--target", required=True, help="a name from calib_targets/ or a YAML path")
-    h.add_argument("--images", required=True, help="glob pattern of the images (quote it)")
+    h.add_argument(
+        "--images",
+        required=True,
+        action="append",
+        help="glob pattern of the images (quote it); give it twice, camera 0 then camera 1,"
+        " to fit a stereo pair's intrinsics, extrinsics and hand-eye in one chain",
+    )
     h.add_argument(
         "--poses",
         required=True,
@@ -142,6 +213,12 @@ def add_handeye_parser(sub) -> None:
         nargs=2,
         metavar=("DEG", "MM"),
         help="the robot's pose accuracy per axis (1 sigma): weight the views by it",
+    )
+    h.add_argument(
+        "--sigma-px",
+        type=float,
+        default=0.3,
+        help="two --images: the target corners' noise (px, 1 sigma; default 0.3)",
     )
     h.add_argument(
         "--free-intrinsics",

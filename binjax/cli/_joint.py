@@ -25,6 +25,18 @@ from ._outdir import prepare_outdir, write_outdir
 WRONG_FRAME_M = 0.01
 
 
+def warn_chi2(chi2_dof: float, stated: str) -> None:
+    """Warn on stderr when chi^2 / dof is outside 0.25-4: the stated noise is then off by
+    more than 2x, and every reported sigma with it."""
+    if not 0.25 <= chi2_dof <= 4.0:
+        print(
+            f"binjax: warning: chi^2/dof is {chi2_dof:.3g}: the stated noise ({stated}) is"
+            f" about {chi2_dof**-0.5:.2g}x what the residuals show, and every reported sigma"
+            " with it; pass the noise the detector really has",
+            file=sys.stderr,
+        )
+
+
 def _joint(args) -> int:
     from ..camera import CameraModel
     from ..io import write_cameramodel
@@ -49,14 +61,8 @@ def _joint(args) -> int:
             " see them: give them in the robot's base frame (not the flange's or a camera's),"
             " in metres, with the pixels of the same points; nothing was written"
         )
-    if not 0.25 <= chain.chi2_dof <= 4.0:
-        print(
-            f"binjax: warning: chi^2/dof is {chain.chi2_dof:.3g}: the stated noise (--sigma-px"
-            f" {args.sigma_px:g}, --touch-sigma-px {args.touch_sigma_px:g}) is about"
-            f" {chain.chi2_dof**-0.5:.2g}x what the residuals show, and every reported sigma"
-            " with it; pass the noise the detector really has",
-            file=sys.stderr,
-        )
+    warn_chi2(chain.chi2_dof, f"--sigma-px {args.sigma_px:g}, --touch-sigma-px"
+              f" {args.touch_sigma_px:g}")  # fmt: skip
     cams = [
         CameraModel(args.lensmodel, chain.intrinsics[k], data.imagersizes[k],
                     np.zeros(6) if k == 0 else chain.rt_cam_cam0[k - 1])
