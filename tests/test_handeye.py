@@ -159,12 +159,9 @@ def test_visp_closed_forms_as_opencv_computes_them(eih, eih_result):
     assert eih_result.seed_method == best
 
 
-def test_visp_refinement_beats_the_closed_forms(eih, eih_result):
-    rep = eih_result.report()
-    best_closed = min(v for v in rep["closed_form"].values() if v is not None)
-    assert rep["chain_rms_px"] <= 4.6
-    assert rep["chain_rms_px"] < best_closed - 1.0
-    # leave-one-view-out against the closed forms' own leave-one-view-out (like with like)
+@pytest.fixture(scope="module")
+def best_closed_form_loo(eih):
+    """The best OpenCV closed form's own leave-one-view-out chain RMS on the ViSP set (px)."""
     A, q, p, K = eih["T"], eih["q"], eih["p"], _K(eih["intr"])
     B = _cv_pnp(q, p, K)
     loo = {}
@@ -172,8 +169,16 @@ def test_visp_refinement_beats_the_closed_forms(eih, eih_result):
         keep = [u for u in range(len(A)) if u != v]
         for name, H in _cv_closed_forms(A[keep], B[keep]).items():
             loo.setdefault(name, []).append(_cv_chain_sq(A, B, H, q, p, K, keep, [v]))
-    best_loo_closed = min(float(np.sqrt(np.concatenate(x).mean())) for x in loo.values())
-    assert rep["loo_rms_px"] < best_loo_closed
+    return min(float(np.sqrt(np.concatenate(x).mean())) for x in loo.values())
+
+
+def test_visp_refinement_beats_the_closed_forms(eih_result, best_closed_form_loo):
+    rep = eih_result.report()
+    best_closed = min(v for v in rep["closed_form"].values() if v is not None)
+    assert rep["chain_rms_px"] <= 4.6
+    assert rep["chain_rms_px"] < best_closed - 1.0
+    # leave-one-view-out against the closed forms' own leave-one-view-out (like with like)
+    assert rep["loo_rms_px"] < best_closed_form_loo
 
 
 @pytest.mark.xfail(
@@ -205,8 +210,11 @@ def test_visp_report(eih_result):
     np.testing.assert_allclose(rt[3:], T_cam_flange[:3, 3], atol=1e-12)
 
 
-def test_visp_free_intrinsics_with_their_own_prior(eih):
-    """Intrinsics from the same images, refined with their calibration covariance as prior."""
+def test_visp_free_intrinsics_with_their_own_prior(eih, best_closed_form_loo):
+    """Intrinsics from the same images, refined with their calibration covariance as prior,
+    jointly with the hand-eye and the target pose: chain RMS no worse than the fixed
+    intrinsics' (4.55 px), and its leave-one-view-out (each held-out view's intrinsics, hand-eye
+    and target pose refitted without it) below the best closed form's own (7.68 px)."""
     from binjax.calib import calibrate
 
     cal = calibrate(
@@ -222,9 +230,12 @@ def test_visp_free_intrinsics_with_their_own_prior(eih):
     )
     fixed = calibrate_handeye(eih["q"], eih["seen"], eih["p"], eih["T"], **kw)
     free = calibrate_handeye(
-        eih["q"], eih["seen"], eih["p"], eih["T"], intrinsics_covariance=cov, **kw
-    )
+        eih["q"], eih["seen"], eih["p"], eih["T"], intrinsics_covariance=cov,
+        **{**kw, "options": HandeyeOptions()},
+    )  # fmt: skip
     assert free.chain_rms_px() <= fixed.chain_rms_px() + 1e-9
+    assert free.chain_rms_px() <= 4.55
+    assert free.loo_rms_px() < best_closed_form_loo
     prior_sigma = np.sqrt(np.diag(cov))
     moved = (np.asarray(free.camera.intrinsics) - intr) / prior_sigma
     assert 0 < np.abs(moved).max() < 3
