@@ -12,6 +12,10 @@
 #   (u x v is the inward normal, so seen from outside each face reads like a planar target,
 #   grid x to the right and grid y down.)
 # - Points: face by face in `faces` order, row-major within a face (x fastest): 45 points.
+# - Symmetry: turning the cube 120 deg about its diagonal maps -z -> -x -> -y (grid axes
+#   included), so an image alone fits three labellings equally well; binjax.detect keeps the one
+#   that puts the cube's z edge within 60 deg of "up" in the image (true for every view
+#   binjax.synth renders). A real cube should make one face different (a missing circle).
 name: circle_cube_500mm
 kind: circle_cube
 cols: 5                  # circles along each face's u (x)

@@ -31,6 +31,7 @@ SUBPACKAGES = [
     "binjax.joint",
     "binjax.texture",
     "binjax.classify",
+    "binjax.recycle",
 ]
 
 

@@ -117,7 +117,7 @@ def test_charuco_partial_board(synthetic):
         ("charuco_7x5_30mm", "no DICT_5X5_100 ArUco markers found"),
         ("circles_7x6_30mm", "symmetric circle grid 7x6 not found"),
         ("asymmetric_circles_4x11_20mm", "asymmetric circle grid 4x11 not found"),
-        ("circle_cube_500mm", "circle_cube detection not supported yet"),
+        ("circle_cube_500mm", "no face of circle_cube_500mm found"),
     ],
 )
 def test_no_target_in_image_gives_reason(name, reason):

@@ -2,12 +2,15 @@
 
 Parameters live in one pytree (``RigParams``); ``solve`` is pure JAX (jit / vmap over
 problems); ``calibrate`` adds OpenCV seeds, outlier rejection, covariance and reports.
-``calibrate_handeye`` joins one camera to a robot (eye-in-hand or eye-to-hand): OpenCV's
-closed forms as seeds, then an LM refinement of the whole chain in image space.
+``calibrate_tsai`` calibrates one camera from one view of a 3-D target (Tsai 1987; the seed
+of ``calibrate`` for the circle cube). ``calibrate_handeye`` joins one camera to a robot
+(eye-in-hand or eye-to-hand): OpenCV's closed forms as seeds, then an LM refinement of the
+whole chain in image space.
 """
 
 from .. import _jax  # noqa: F401
 from ._calibrate import MIN_VIEWS as MIN_VIEWS
+from ._calibrate import MIN_VIEWS_3D as MIN_VIEWS_3D
 from ._calibrate import Calibration as Calibration
 from ._calibrate import calibrate as calibrate
 from ._from_images import calibrate_images as calibrate_images
@@ -42,6 +45,7 @@ from ._synthetic import synthetic_capture as synthetic_capture
 from ._time_offset import TimeOffsetInfo as TimeOffsetInfo
 from ._time_offset import estimate_time_offset as estimate_time_offset
 from ._time_offset import interpolate_poses as interpolate_poses
+from ._tsai import calibrate_tsai as calibrate_tsai
 
 __all__ = [
     "handeye_images",
@@ -50,6 +54,7 @@ __all__ = [
     "detect_views",
     "pair_views",
     "MIN_VIEWS",
+    "MIN_VIEWS_3D",
     "Calibration",
     "calibrate",
     "HANDEYE_CLOSED_FORMS",
@@ -76,6 +81,7 @@ __all__ = [
     "DEFAULT_RIG",
     "chessboard_points",
     "synthetic_capture",
+    "calibrate_tsai",
     "TimeOffsetInfo",
     "estimate_time_offset",
     "interpolate_poses",

@@ -10,8 +10,17 @@ from ..lie import T_from_rt
 from ._lm import FreeMask, LMInfo, all_free, shared_covariance, solve
 from ._problem import Observations, RigParams, reprojection_errors
 from ._seed import MIN_POINTS_PER_VIEW, seed_rig
+from ._tsai import coplanar
 
 MIN_VIEWS = 3
+# A non-coplanar (3-D) target, e.g. the circle cube: one view determines a camera (Tsai 1987).
+MIN_VIEWS_3D = 1
+
+
+def min_views(p_target: np.ndarray) -> int:
+    """``MIN_VIEWS`` for a planar target, ``MIN_VIEWS_3D`` for points not in one plane."""
+    return MIN_VIEWS if coplanar(p_target) else MIN_VIEWS_3D
+
 
 _solve = jax.jit(solve, static_argnames=("lensmodel", "max_steps"))
 _covariance = jax.jit(shared_covariance, static_argnames=("lensmodel",))
@@ -164,9 +173,11 @@ def calibrate(
                         imagersizes=[(640, 480), (640, 480)])
         print(cal.rms_px(), cal.report()["baseline_m"])
 
-    Seeds from OpenCV's closed forms (``seed_rig``), then one LM solve over every camera's
-    intrinsics, the camera-to-camera poses and every view's target pose; points whose
-    residual exceeds ``outlier_sigma`` robust sigmas are dropped and the solve repeated.
+    Seeds from closed forms (``seed_rig``: OpenCV's for planar targets, Tsai's for 3-D ones),
+    then one LM solve over every camera's intrinsics, the camera-to-camera poses and every
+    view's target pose; points whose residual exceeds ``outlier_sigma`` robust sigmas are
+    dropped and the solve repeated. A planar target needs ``MIN_VIEWS`` views, a 3-D one
+    (points not in one plane, e.g. the circle cube) ``MIN_VIEWS_3D``.
 
     Args:
         q: (n_cams, n_views, n_points, 2) observed pixels (any value where not seen).
@@ -189,9 +200,10 @@ def calibrate(
             f"shapes do not agree: q {q.shape}, seen {seen.shape}, p_target {p_target.shape}"
         )
     usable = (seen.sum(axis=2) >= MIN_POINTS_PER_VIEW).any(axis=0)
-    if usable.sum() < MIN_VIEWS:
+    need = min_views(p_target)
+    if usable.sum() < need:
         raise InputError(
-            f"only {int(usable.sum())} usable views (need at least {MIN_VIEWS} with"
+            f"only {int(usable.sum())} usable views (need at least {need} with"
             f" >= {MIN_POINTS_PER_VIEW} target points); capture more views of the target"
         )
     view_names = list(view_names or [f"view{v}" for v in range(n_views)])

@@ -9,7 +9,7 @@ import numpy as np
 from ..detect import Detection, detect_images
 from ..errors import InputError
 from ..targets import Target
-from ._calibrate import MIN_VIEWS, Calibration, calibrate
+from ._calibrate import Calibration, calibrate, min_views
 
 
 def _wildcard_regex(pattern: str) -> re.Pattern:
@@ -80,8 +80,6 @@ def detect_views(
         (q, seen, imagersizes, view_names, failed_images): arrays as ``calibrate`` takes
         them; failed entries have ``name``, ``camera`` and ``reason``.
     """
-    if target.kind == "circle_cube":
-        raise InputError("calibration from circle_cube images is not supported yet")
     keys, paths, failed = pair_views(patterns)
     detections = [detect_images(p, target, progress=progress) for p in paths]
     imagersizes = []
@@ -121,9 +119,13 @@ def calibrate_images(
     """
     q, seen, imagersizes, names, failed = detect_views(target, patterns, progress=progress)
     usable = int(((seen.sum(axis=2) > 0).any(axis=0)).sum())
-    if usable < MIN_VIEWS:
+    need = min_views(target.points)  # 3-D targets (circle_cube): one view per camera suffices
+    if usable < need:
         reasons = "; ".join(f"{f['name']}: {f['reason']}" for f in failed[:6])
-        raise InputError(f"only {usable} usable views (need at least {MIN_VIEWS}); {reasons}")
+        what = "planar target" if need > 1 else "3-D target"
+        raise InputError(
+            f"only {usable} usable views (need at least {need} for a {what}); {reasons}"
+        )
     cal = calibrate(
         q,
         seen,

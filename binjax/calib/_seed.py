@@ -6,6 +6,7 @@ import numpy as np
 from ..camera import num_intrinsics
 from ..errors import InputError
 from ._problem import RigParams
+from ._tsai import MIN_TSAI_POINTS, calibrate_tsai, coplanar
 
 MIN_POINTS_PER_VIEW = 6
 
@@ -20,9 +21,47 @@ def _invert(rt_ab: np.ndarray) -> np.ndarray:
     return np.r_[-rt_ab[:3], -R.T @ rt_ab[3:]]
 
 
+def _tsai_camera_seed(q, weight, p_target, imagersize, lensmodel, seen):
+    """A non-coplanar (3-D) target: ``calibrate_tsai`` in every view with enough points off
+    one plane, the element-wise median of their intrinsics, then each view's pose by
+    ``cv2.solvePnP`` with those intrinsics (from Tsai's pose where there is one)."""
+    tsai = {}
+    for v in seen:
+        m = weight[v] > 0
+        if m.sum() >= MIN_TSAI_POINTS and not coplanar(p_target[m]):
+            tsai[v] = calibrate_tsai(
+                q[v][m], p_target[m], tuple(int(s) for s in imagersize), lensmodel=lensmodel
+            )
+    if not tsai:
+        raise InputError(
+            "no view shows enough of the 3-D target off one plane for Tsai's seed (need"
+            f" {MIN_TSAI_POINTS} points, not all on one face); show the camera two or three"
+            " faces of the target"
+        )
+    intrinsics = np.median(np.stack([np.asarray(c.intrinsics) for c, _ in tsai.values()]), axis=0)
+    K = np.array([[intrinsics[0], 0, intrinsics[2]], [0, intrinsics[1], intrinsics[3]], [0, 0, 1]])
+    dist = intrinsics[4:] if lensmodel.startswith("opencv") else None
+    poses = {}
+    for v in seen:
+        m = weight[v] > 0
+        o, i = p_target[m].astype(np.float64)[:, None], q[v][m].astype(np.float64)[:, None]
+        if v in tsai:
+            rt = tsai[v][1]
+            ok, r, t = cv2.solvePnP(o, i, K, dist, rt[:3].copy(), rt[3:].copy(), True)
+        else:
+            ok, r, t = cv2.solvePnP(o, i, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+        poses[v] = np.r_[r.ravel(), t.ravel()]
+    return intrinsics, poses
+
+
 def _camera_seed(q, weight, p_target, imagersize, lensmodel):
-    """Intrinsics and per-view target poses for one camera; None poses where not seen."""
+    """Intrinsics and per-view target poses for one camera; None poses where not seen.
+
+    Planar targets: Zhang's closed form (below); non-coplanar ones: ``_tsai_camera_seed``.
+    """
     seen = [v for v in range(q.shape[0]) if weight[v].sum() >= MIN_POINTS_PER_VIEW]
+    if not coplanar(p_target[weight.sum(axis=0) > 0]):
+        return _tsai_camera_seed(q, weight, p_target, imagersize, lensmodel, seen)
     obj = [p_target[weight[v] > 0].astype(np.float32)[:, None] for v in seen]
     img = [q[v][weight[v] > 0].astype(np.float32)[:, None] for v in seen]
     n_dist = num_intrinsics(lensmodel) - 4
@@ -53,8 +92,11 @@ def seed_rig(
 ) -> RigParams:
     """Seed every parameter of an N-camera rig.
 
-    Per camera: ``cv2.initCameraMatrix2D`` (Zhang's homography closed form) and one
-    ``cv2.solvePnP`` per view with zero distortion (fisheye: ``cv2.fisheye.calibrate``).
+    Per camera, planar targets: ``cv2.initCameraMatrix2D`` (Zhang's homography closed form)
+    and one ``cv2.solvePnP`` per view with zero distortion (fisheye:
+    ``cv2.fisheye.calibrate``). Non-coplanar (3-D) targets such as the circle cube: Tsai's
+    method (``calibrate_tsai``) in each view, the median of its intrinsics, and one
+    ``cv2.solvePnP`` per view with them; one view suffices.
     ``rt_camk_cam0``: the element-wise median over views seen by both cameras of
     ``rt_camk_target * rt_cam0_target^-1``. Views camera 0 missed take their pose through
     another camera.

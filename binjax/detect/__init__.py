@@ -1,4 +1,4 @@
-"""Target detection in images: chessboard, ChArUco, circle-grid and AprilTag points with OpenCV.
+"""Target detection in images: chessboard, ChArUco, circle-grid, AprilTag and circle-cube points.
 
 ``detect`` returns a ``Detection``: pixel coordinates ``q`` (N, 2) (pixel-centre convention)
 and ``ids`` (N,) indexing ``target.points``, or a ``reason`` when the target was not found;

@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from ..errors import InputError
 from ..targets import Target, load_target
+from ._cube import cube_points
 
 # OpenCV's samples/cpp/stereo_calib.cpp refinement.
 _SUBPIX_WIN = (11, 11)
@@ -44,7 +45,10 @@ class Detection:
             (OpenCV's default SimpleBlobDetector) or ``"wide"`` (minArea 8 px), e.g.
             ``"default/dark"``, ``"wide+clustering/light"``; chessboards
             ``"findChessboardCorners"`` or ``"findChessboardCornersSB"``; ChArUco
-            ``"CharucoDetector"``; AprilTag ``"ArucoDetector"``.
+            ``"CharucoDetector"``; AprilTag ``"ArucoDetector"``; circle cube
+            ``"blobs+lattice faces <found faces>"``, with ``" (<faces> not found)"`` when a
+            face is missing (the view still counts with two faces or more), e.g.
+            ``"blobs+lattice faces -z -x (-y not found)"``.
     """
 
     name: str
@@ -307,10 +311,15 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
     ``target.points``: top-left, top-right, bottom-right, bottom-left of the upright tag, so a
     turned tag keeps its ids), then each corner refined as the intersection of lines fitted to
     the tag's outer edges (``_tag_edge_refine``; kept only if within 2 px of cornerSubPix's);
-    the reason names the ids found when the tag is not among them. circle_cube is not supported
-    yet (the Detection says so). findChessboardCorners and findCirclesGrid cannot tell a board
-    from its 180-degree turn (or a square grid from its 90-degree turn): for a board seen
-    upside down the ids follow OpenCV's choice. ChArUco ids are unambiguous.
+    the reason names the ids found when the tag is not among them. circle_cube: light blobs
+    (``cv2.SimpleBlobDetector``, then grey-level moments against the local black and white
+    levels), grouped into each face's ``cols x rows`` lattice by homography growth, faces told
+    apart by the cube corners they share, and each centre corrected for the perspective bias
+    of ellipse centroids (the pole of the face's vanishing line); at least two whole faces, or
+    a reason (``binjax/detect/_cube.py`` states the assumptions). findChessboardCorners and
+    findCirclesGrid cannot tell a board from its 180-degree turn (or a square grid from its
+    90-degree turn): for a board seen upside down the ids follow OpenCV's choice. ChArUco ids
+    are unambiguous.
     """
     t = load_target(target)
     gray = _gray(image)
@@ -323,6 +332,8 @@ def detect(image: np.ndarray, target: Target | str | Path, *, name: str = "") ->
         found, reason = _circles(gray, t)
     elif t.kind == "apriltag":
         found, reason = _apriltag(gray, t)
+    elif t.kind == "circle_cube":
+        found, reason = cube_points(gray, t)
     else:
         found, reason = None, f"{t.kind} detection not supported yet"
     if found is None:

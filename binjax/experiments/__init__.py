@@ -9,6 +9,7 @@ from . import handeye as handeye
 from . import hema_cobra as hema_cobra
 from . import hema_scara as hema_scara
 from . import joint as joint
+from . import soft_segment as soft_segment
 from ._report import ExperimentResult as ExperimentResult
 from ._report import check_report_dir as check_report_dir
 from ._report import write_report as write_report
@@ -20,6 +21,7 @@ REGISTRY = {
     "hema-cobra": hema_cobra,
     "hema-scara": hema_scara,
     "joint": joint,
+    "soft-segment": soft_segment,
 }
 
 __all__ = [
@@ -32,5 +34,6 @@ __all__ = [
     "hema_cobra",
     "hema_scara",
     "joint",
+    "soft_segment",
     "write_report",
 ]
