@@ -462,3 +462,58 @@ def test_handeye_with_both_cameras_in_one_chain(tmp_path, synth_capture, capsys)
     b, b_true = (float(np.linalg.norm(np.asarray(c.rt_cam_ref)[3:])) for c in (cam1, true1))
     assert abs(b - b_true) < 1e-4
     assert "both cameras in one chain" in capsys.readouterr().out
+
+
+def _stream_through(T_views, durations, rate_hz=50.0):
+    """A robot stream (t, T) at ``rate_hz`` that passes through ``T_views`` at the knots
+    ``t_k = cumsum(durations)``: SLERP and linear translation between consecutive views."""
+    from binjax.calib import interpolate_poses
+
+    t_knots = np.concatenate([[0.0], np.cumsum(durations)])
+    # the robot holds still 0.5 s before the first view and after the last
+    t_pad = np.concatenate([[-0.5], t_knots, [t_knots[-1] + 0.5]])
+    T_pad = np.concatenate([T_views[:1], T_views, T_views[-1:]])
+    t = np.union1d(np.arange(-0.5, t_pad[-1] + 1e-9, 1.0 / rate_hz), t_knots)
+    return t, interpolate_poses(t, t_pad, T_pad), t_knots
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("capture-fixed800")
+def test_handeye_pairs_a_time_stamped_stream_by_time(tmp_path, synth_capture, capsys):
+    """The eye-in-hand capture's flange poses as a 50 Hz robot stream (one csv) through the
+    views at uneven times, the images stamped 0.137 s early on the cameras' clock: with
+    ``--image-times`` and ``--time-offset 0.137`` the stream, interpolated at each image's
+    time, gives the same hand-eye as pairing by file number (1e-9 m), and offset 0 (the
+    clocks taken as one) a worse chain RMS; ``--time-offset auto`` estimates the offset from
+    the two streams' rotation speed, which needs a dense image stream: on these 16 images it
+    is refused with the fix (give the offset)."""
+    from binjax.io import read_robot_poses, write_robot_poses
+
+    syn = synth_capture("stereo70")
+    files = sorted(syn.glob("*-flange.txt"))
+    _, T_views = read_robot_poses(files, fmt="matrix4x4")
+    durations = 0.6 + 0.5 * (1 + np.sin(np.arange(len(files) - 1) * 1.7))  # s, uneven
+    t, T, t_k = _stream_through(T_views, durations)
+    write_robot_poses(tmp_path / "robot.csv", T, fmt="csv-xyz-qxyzw", t=t)
+    delta = 0.137
+    (tmp_path / "times.csv").write_text(
+        "image,t_s\n" + "".join(f"{k:04d}-left.png,{tk - delta:.9f}\n" for k, tk in enumerate(t_k))
+    )
+    base = ["handeye", "--target", CHESS, "--images", f"{syn}/*-left.png", "--mode",
+            "eye-in-hand", "--intrinsics", str(syn / "camera-0.cameramodel")]  # fmt: skip
+    by_number = base + ["--poses", f"{syn}/*-flange.txt", "--pose-format", "matrix4x4"]
+    by_time = base + ["--poses", str(tmp_path / "robot.csv"), "--pose-format", "csv-xyz-qxyzw",
+                      "--image-times", str(tmp_path / "times.csv")]  # fmt: skip
+    reps = {}
+    for name, argv in [("number", by_number), ("time", by_time + ["--time-offset", str(delta)]),
+                       ("zero", by_time + ["--time-offset", "0"])]:  # fmt: skip
+        assert cli.main([*argv, "--out", str(tmp_path / name)]) == 0, name
+        reps[name] = json.loads((tmp_path / name / "report.json").read_text())
+    H = {k: np.asarray(r["T_flange_cam0"]) for k, r in reps.items()}
+    np.testing.assert_allclose(H["time"], H["number"], atol=1e-9)
+    assert reps["time"]["timing"]["time_offset_s"] == delta
+    assert reps["zero"]["chain_rms_px"] > reps["time"]["chain_rms_px"] + 0.5
+    capsys.readouterr()
+    assert cli.main([*by_time, "--time-offset", "auto", "--out", str(tmp_path / "auto")]) == 2
+    assert "dense image stream" in capsys.readouterr().err
+    assert not (tmp_path / "auto").exists() or not any((tmp_path / "auto").iterdir())

@@ -21,6 +21,7 @@ from ._handeye_frames import HANDEYE_MODES as HANDEYE_MODES
 from ._handeye_frames import MIN_HANDEYE_VIEWS as MIN_HANDEYE_VIEWS
 from ._handeye_images import handeye_images as handeye_images
 from ._handeye_images import pair_images_poses as pair_images_poses
+from ._handeye_images import read_image_times as read_image_times
 from ._handeye_options import HandeyeOptions as HandeyeOptions
 from ._handeye_result import HandEyeResult as HandEyeResult
 from ._handeye_seed import HANDEYE_CLOSED_FORMS as HANDEYE_CLOSED_FORMS
@@ -50,6 +51,7 @@ from ._tsai import calibrate_tsai as calibrate_tsai
 __all__ = [
     "handeye_images",
     "pair_images_poses",
+    "read_image_times",
     "calibrate_images",
     "detect_views",
     "pair_views",

@@ -2,7 +2,10 @@
 
 Views pair an image with a robot pose by the number in both file names
 (``franka_image-3.png`` <-> ``franka_pose_rPe_3.yaml``), or by order when every pose is in one
-file.
+file; or, for a time-stamped robot stream (``csv-xyz-qxyzw``) and time-stamped images
+(``read_image_times``), by time: the stream is interpolated (SLERP) at each image's time plus
+the cameras' clock offset, given or estimated from the two streams' motion
+(``estimate_time_offset``).
 """
 
 import dataclasses
@@ -18,8 +21,12 @@ from ._handeye import calibrate_handeye
 from ._handeye_frames import MIN_HANDEYE_VIEWS
 from ._handeye_options import HandeyeOptions
 from ._handeye_result import HandEyeResult
+from ._time_offset import estimate_time_offset, interpolate_poses
 
 _LAST_INT = re.compile(r"(\d+)(?!.*\d)")
+#: ``--time-offset auto``: the fewest located views (10 relative-motion windows of 2.5 image
+#: intervals each, as ``estimate_time_offset`` needs)
+MIN_AUTO_OFFSET_VIEWS = 26
 
 
 def _number(path: Path) -> int | None:
@@ -76,6 +83,62 @@ def pair_images_poses(
     return [img_num[n] for n in common], T_base_flange[idx], [f"pose {n}" for n in common]
 
 
+def read_image_times(path: str | Path) -> dict[str, float]:
+    """Read an image time-stamp file: ``name,t`` per line (the image file's name, its capture
+    time in s on the camera's clock); ``#`` lines, blank lines and a header line are skipped.
+
+    Raises:
+        InputError: a missing file, a line without two fields, a time that is not a number,
+            a name given twice (named with its line).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--image-times {p}: no such file (lines 'name,t_s')")
+    out: dict[str, float] = {}
+    for n, line in enumerate(p.read_text().splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = [x.strip() for x in line.split(",")]
+        if len(parts) != 2:
+            raise InputError(f"{p}:{n}: expected 'name,t_s', got {line!r}")
+        try:
+            t = float(parts[1])
+        except ValueError:
+            if not out:  # a header line
+                continue
+            raise InputError(f"{p}:{n}: the time {parts[1]!r} is not a number (s)") from None
+        if parts[0] in out:
+            raise InputError(f"{p}:{n}: image {parts[0]} has two time stamps")
+        out[parts[0]] = t
+    if not out:
+        raise InputError(f"--image-times {p} holds no time stamps")
+    return out
+
+
+def _camera_poses(q, seen, p_target, cam) -> np.ndarray:
+    """(n, 4, 4) ``T_cam_target`` of every view (NaN where not detected): cv2.solvePnP on the
+    undistorted rays (``binjax.camera.unproject``), so any lens model works."""
+    import cv2
+    import jax.numpy as jnp
+
+    from ..camera import unproject
+
+    v_all, _ = unproject(jnp.asarray(q), jnp.asarray(cam.intrinsics), lensmodel=cam.lensmodel)
+    xy = np.asarray(v_all[..., :2] / v_all[..., 2:3])
+    out = np.full((len(q), 4, 4), np.nan)
+    for v in range(len(q)):
+        m = seen[v] > 0
+        if m.sum() < 6:
+            continue
+        ok, r, t = cv2.solvePnP(p_target[m], xy[v][m], np.eye(3), None)
+        if ok:
+            out[v] = np.eye(4)
+            out[v, :3, :3] = cv2.Rodrigues(r)[0]
+            out[v, :3, 3] = t.ravel()
+    return out
+
+
 def _read_intrinsics(path: str):
     from ..io import read_cameramodel, read_opencv_yaml, read_visp_camera
 
@@ -102,6 +165,8 @@ def handeye_images(
     touch_off: tuple | None = None,
     free_intrinsics: bool = False,
     pose_sigma: tuple[float, float] | None = None,
+    image_times: str | None = None,
+    time_offset_s: float | str = 0.0,
     progress: bool = True,
     options: HandeyeOptions = HandeyeOptions(),  # noqa: B008 (frozen: safe to share)
 ) -> tuple[HandEyeResult, dict]:
@@ -118,6 +183,12 @@ def handeye_images(
             (only when they are calibrated here, where their covariance is known).
         pose_sigma: the robot's pose accuracy (``HandeyeOptions.pose_sigma``); when given it
             replaces ``options.pose_sigma``.
+        image_times: a ``name,t`` file (``read_image_times``): pair the images with a
+            time-stamped robot stream (``poses`` one ``csv-xyz-qxyzw`` file) by time.
+        time_offset_s: with ``image_times``, the cameras' clock offset (an image stamped t
+            was taken when the robot's clock read t + offset), or ``"auto"`` to estimate it
+            from the robot stream and the cameras' own target poses (``estimate_time_offset``:
+            it needs a stream whose rotation speed varies).
         options: the other tuning knobs of ``calibrate_handeye``.
 
     Returns:
@@ -134,10 +205,30 @@ def handeye_images(
     pose_files = sorted(Path(p) for p in glob.glob(poses))
     if not pose_files:
         raise InputError(f"no pose files match {poses!r}; check the path and the quoting")
-    numbers, T = read_robot_poses(
-        pose_files if len(pose_files) > 1 else pose_files[0], fmt=pose_format
-    )
-    image_files, T, pose_labels = pair_images_poses(image_files, numbers, T)
+    stream = None
+    if image_times is not None:
+        if pose_format != "csv-xyz-qxyzw" or len(pose_files) != 1:
+            raise InputError(
+                "--image-times pairs images with a time-stamped robot stream: give --poses ONE"
+                " csv file (t, x, y, z, qx, qy, qz, qw) and --pose-format csv-xyz-qxyzw"
+            )
+        from ..io import read_pose_csv
+
+        stream = read_pose_csv(pose_files[0])
+        times = read_image_times(image_times)
+        missing = [p.name for p in image_files if p.name not in times]
+        if missing:
+            raise InputError(f"--image-times {image_times} has no time for {missing[:5]}")
+        order = np.argsort([times[p.name] for p in image_files], kind="stable")
+        image_files = [image_files[i] for i in order]
+        t_img = np.array([times[p.name] for p in image_files])
+        T = np.full((len(image_files), 4, 4), np.nan)  # interpolated once the offset is known
+        pose_labels = [f"t = {t:.6f} s" for t in t_img]
+    else:
+        numbers, T = read_robot_poses(
+            pose_files if len(pose_files) > 1 else pose_files[0], fmt=pose_format
+        )
+        image_files, T, pose_labels = pair_images_poses(image_files, numbers, T)
     if len(image_files) < MIN_HANDEYE_VIEWS:
         raise InputError(
             f"only {len(image_files)} views (image + robot pose); hand-eye calibration needs"
@@ -203,6 +294,44 @@ def handeye_images(
             "rms_px": cal.rms_px(),
             "intrinsics_sigma": cal.intrinsics_sigma()[0].tolist(),
         }
+    timing = None
+    if stream is not None:
+        offset = time_offset_s
+        timing = {"image_times": str(image_times), "time_offset_estimated": offset == "auto"}
+        if offset == "auto":
+            T_ct = _camera_poses(q, seen, np.asarray(target.points), cam)
+            ok = np.all(np.isfinite(T_ct), axis=(1, 2))
+            if ok.sum() < MIN_AUTO_OFFSET_VIEWS:
+                raise InputError(
+                    f"--time-offset auto matches the two streams' rotation speed over time and"
+                    f" needs a dense image stream (at least {MIN_AUTO_OFFSET_VIEWS} images with"
+                    f" the target, evenly spaced, e.g. video frames); {int(ok.sum())} are too"
+                    " few: give the offset in seconds (--time-offset S)"
+                )
+            offset, toi = estimate_time_offset(
+                stream[0], stream[1], t_img[ok], T_ct[ok],
+                window_s=max(0.5, 2.5 * float(np.median(np.diff(t_img[ok])))),
+            )  # fmt: skip
+            timing["time_offset_info"] = {
+                k: float(getattr(toi, k)) for k in ("offset_correlation_s", "correlation",
+                                                    "residual_rms_rad", "n_pairs", "n_inliers",
+                                                    "window_s")
+            }  # fmt: skip
+        elif not isinstance(offset, int | float) or not np.isfinite(offset):
+            raise InputError(f"--time-offset must be seconds or 'auto', got {offset!r}")
+        timing["time_offset_s"] = float(offset)
+        t_q = t_img + float(offset)
+        t0, t1 = float(stream[0][0]), float(stream[0][-1])
+        out = (t_q < t0 - 1e-6) | (t_q > t1 + 1e-6)  # a microsecond past the ends: rounding
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise InputError(
+                f"image {image_files[k].name} was taken at robot time {t_q[k]:.6f} s (its stamp"
+                f" {t_img[k]:.6f} s + offset {float(offset):.6f} s), outside the robot stream's"
+                f" [{t0:.6f}, {t1:.6f}] s: record the stream over every image, or check"
+                " --time-offset"
+            )
+        T = interpolate_poses(np.clip(t_q, t0, t1), stream[0], stream[1], outside="raise")
     if pose_sigma is not None:
         options = dataclasses.replace(options, pose_sigma=pose_sigma)
     res = calibrate_handeye(
@@ -232,4 +361,6 @@ def handeye_images(
         "failed_images": failed,
         "intrinsics_source": origin,
     }
+    if timing is not None:
+        info["timing"] = timing
     return res, info

@@ -19,7 +19,7 @@ def _handeye(args) -> int:
 
     target = load_target(args.target)
     out = Path(args.out)
-    inputs = [*args.images, args.poses, args.intrinsics]
+    inputs = [*args.images, args.poses, args.intrinsics, args.image_times]
     if len(args.images) > 2:
         raise InputError("--images: one pattern per camera, at most two (a stereo pair)")
     prepare_outdir(out, force=args.force, inputs=inputs)
@@ -40,6 +40,8 @@ def _handeye(args) -> int:
         touch_off=touch_off,
         free_intrinsics=args.free_intrinsics,
         pose_sigma=None if args.pose_sigma is None else tuple(args.pose_sigma),
+        image_times=args.image_times,
+        time_offset_s=_time_offset(args.time_offset),
     )
     for f in info["failed_images"]:
         print(f"binjax: warning: {f['name']}: {f['reason']}", file=sys.stderr)
@@ -47,6 +49,15 @@ def _handeye(args) -> int:
     print(handeye_summary(res, info))
     print(f"  wrote {out}/")
     return 0
+
+
+def _time_offset(text: str) -> float | str:
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"--time-offset must be seconds or 'auto', got {text!r}") from None
 
 
 def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
@@ -60,6 +71,9 @@ def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
     from ..joint import JointData, fit_joint
     from ._joint import warn_chi2
 
+    if args.image_times is not None:
+        raise InputError("--image-times pairs one camera's images with a robot stream: give one"
+                         " --images pattern")  # fmt: skip
     if args.intrinsics is not None or args.target_height is not None or args.touch_off:
         raise InputError(
             "two --images patterns fit both cameras and the hand-eye in one chain, from these"
@@ -213,6 +227,19 @@ def add_handeye_parser(sub) -> None:
         nargs=2,
         metavar=("DEG", "MM"),
         help="the robot's pose accuracy per axis (1 sigma): weight the views by it",
+    )
+    h.add_argument(
+        "--image-times",
+        metavar="FILE",
+        help="the images' capture times ('name,t_s' lines): pair them by time with one"
+        " time-stamped robot stream (--poses robot.csv --pose-format csv-xyz-qxyzw)",
+    )
+    h.add_argument(
+        "--time-offset",
+        default="0",
+        metavar="S|auto",
+        help="with --image-times: the cameras' clock offset (s; an image stamped t was taken"
+        " at robot time t + S), or 'auto' to estimate it from the two streams (default 0)",
     )
     h.add_argument(
         "--sigma-px",
