@@ -91,6 +91,39 @@ def _project_k1(theta, R, tx, ty, sx, p):
     return pred, J
 
 
+def _lm(evaluate, x0: np.ndarray, valid) -> tuple[np.ndarray, float]:
+    """Levenberg-Marquardt (Marquardt's diagonal scaling) of ``evaluate(x) -> (r, J)`` from
+    ``x0``; a step to an ``x`` that ``valid(x)`` rejects counts as a failed step. Stops when a
+    step lowers the cost by <= 1e-12 of it or moves no parameter by more than 1e-10 of it.
+    Returns (x, sum of squared residuals). A zero column (a held parameter) gets unit
+    damping, so it stays put."""
+    x = np.asarray(x0, np.float64)
+    r, J = evaluate(x)
+    cost, lam = float(r @ r), 1e-3
+    for _ in range(_LM_STEPS):
+        JtJ = J.T @ J
+        held = np.diag(JtJ) == 0
+        step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ)) + np.diag(held * 1.0), -J.T @ r)
+        new = x + step
+        if valid(new):
+            r_new, J_new = evaluate(new)
+            cost_new = float(r_new @ r_new)
+        else:
+            cost_new = np.inf
+        if cost_new < cost:
+            small = cost - cost_new <= 1e-12 * cost or np.all(
+                np.abs(step) <= 1e-12 + 1e-10 * np.abs(x)
+            )
+            x, r, J, cost, lam = new, r_new, J_new, cost_new, lam / 10
+            if small:
+                break
+        else:
+            lam *= 10
+            if lam > 1e12:
+                break
+    return x, cost
+
+
 def _f_tz_k1(X, Y, p, R, tx, ty, sx, *, distortion: bool):
     """Step 2: (f, tz, k1): linear with k1 = 0, then LM on the reprojection error."""
     x, y, w = p @ R[0] + tx, p @ R[1] + ty, p @ R[2]
@@ -102,33 +135,14 @@ def _f_tz_k1(X, Y, p, R, tx, ty, sx, *, distortion: bool):
             "Tsai's method found the target behind the camera (f or depth <= 0): the points"
             " and their pixels do not match (ids mirrored or shuffled?); check the detection"
         )
-    obs = np.stack([X, Y], axis=1)
-    theta = np.array([f, tz, 0.0])
+    obs = np.stack([X, Y], axis=1).reshape(-1)
     mask = np.array([1.0, 1.0, 1.0 if distortion else 0.0])
-    lam = 1e-3
-    pred, J = _project_k1(theta, R, tx, ty, sx, p)
-    cost = np.sum((pred - obs) ** 2)
-    for _ in range(_LM_STEPS):
-        r = (pred - obs).reshape(-1)
-        Jm = J.reshape(-1, 3) * mask
-        JtJ = Jm.T @ Jm + np.diag(1.0 - mask)
-        g = Jm.T @ r
-        step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ)), -g)
-        new = theta + step
-        if np.all(p @ R[2] + new[1] > 0):
-            pred_new, J_new = _project_k1(new, R, tx, ty, sx, p)
-            cost_new = np.sum((pred_new - obs) ** 2)
-        else:
-            cost_new = np.inf
-        if cost_new < cost:
-            small = np.all(np.abs(step) <= 1e-12 + 1e-10 * np.abs(theta))
-            theta, pred, J, cost, lam = new, pred_new, J_new, cost_new, lam / 10
-            if small:
-                break
-        else:
-            lam *= 10
-            if lam > 1e12:
-                break
+
+    def evaluate(th):
+        pred, J = _project_k1(th, R, tx, ty, sx, p)
+        return pred.reshape(-1) - obs, J.reshape(-1, 3) * mask
+
+    theta, cost = _lm(evaluate, np.array([f, tz, 0.0]), lambda th: np.all(p @ R[2] + th[1] > 0))
     return theta, float(np.sqrt(cost / len(p)))
 
 
@@ -138,8 +152,8 @@ def _refine_all(q, p, c, fx, fy, k1, rt, *, distortion: bool):
     obj = p.reshape(-1, 1, 3)
     obs = q.reshape(-1)
     # cv2.projectPoints' Jacobian columns: r (3), t (3), fx, fy, cx, cy, k1, ...
-    cols = np.r_[np.arange(8), 10] if distortion else np.arange(8)
-    free = np.arange(len(cols))  # of x = (r, t, fx, fy, k1)
+    cols = np.r_[np.arange(8), 10]
+    keep = np.r_[np.ones(8), 1.0 if distortion else 0.0]  # k1 held without distortion
 
     def unpack(x):
         K = np.array([[x[6], 0.0, c[0]], [0.0, x[7], c[1]], [0.0, 0.0, 1.0]])
@@ -148,31 +162,13 @@ def _refine_all(q, p, c, fx, fy, k1, rt, *, distortion: bool):
     def evaluate(x):
         K, d = unpack(x)
         pred, J = cv2.projectPoints(obj, x[:3], x[3:6], K, d)
-        return pred.reshape(-1) - obs, J[:, cols]
+        return pred.reshape(-1) - obs, J[:, cols] * keep
 
-    x = np.r_[rt, fx, fy, k1 if distortion else 0.0]
-    r, J = evaluate(x)
-    cost, lam = r @ r, 1e-3
-    for _ in range(_LM_STEPS):
-        JtJ = J.T @ J
-        step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ)), -J.T @ r)
-        new = x.copy()
-        new[free] += step
-        Rn = cv2.Rodrigues(new[:3])[0]
-        if np.all(p @ Rn[2] + new[5] > 0) and new[6] > 0 and new[7] > 0:
-            r_new, J_new = evaluate(new)
-            cost_new = r_new @ r_new
-        else:
-            cost_new = np.inf
-        if cost_new < cost:
-            small = cost - cost_new <= 1e-12 * cost
-            x, r, J, cost, lam = new, r_new, J_new, cost_new, lam / 10
-            if small:
-                break
-        else:
-            lam *= 10
-            if lam > 1e12:
-                break
+    def valid(x):
+        Rn = cv2.Rodrigues(x[:3])[0]
+        return np.all(p @ Rn[2] + x[5] > 0) and x[6] > 0 and x[7] > 0
+
+    x, _ = _lm(evaluate, np.r_[rt, fx, fy, k1 if distortion else 0.0], valid)
     return x[6], x[7], x[8], x[:6]
 
 
