@@ -21,6 +21,7 @@ from ._handeye import calibrate_handeye
 from ._handeye_frames import MIN_HANDEYE_VIEWS
 from ._handeye_options import HandeyeOptions
 from ._handeye_result import HandEyeResult
+from ._handeye_seed import _pnp
 from ._time_offset import estimate_time_offset, interpolate_poses
 
 _LAST_INT = re.compile(r"(\d+)(?!.*\d)")
@@ -113,29 +114,6 @@ def read_image_times(path: str | Path) -> dict[str, float]:
         out[parts[0]] = t
     if not out:
         raise InputError(f"--image-times {p} holds no time stamps")
-    return out
-
-
-def _camera_poses(q, seen, p_target, cam) -> np.ndarray:
-    """(n, 4, 4) ``T_cam_target`` of every view (NaN where not detected): cv2.solvePnP on the
-    undistorted rays (``binjax.camera.unproject``), so any lens model works."""
-    import cv2
-    import jax.numpy as jnp
-
-    from ..camera import unproject
-
-    v_all, _ = unproject(jnp.asarray(q), jnp.asarray(cam.intrinsics), lensmodel=cam.lensmodel)
-    xy = np.asarray(v_all[..., :2] / v_all[..., 2:3])
-    out = np.full((len(q), 4, 4), np.nan)
-    for v in range(len(q)):
-        m = seen[v] > 0
-        if m.sum() < 6:
-            continue
-        ok, r, t = cv2.solvePnP(p_target[m], xy[v][m], np.eye(3), None)
-        if ok:
-            out[v] = np.eye(4)
-            out[v, :3, :3] = cv2.Rodrigues(r)[0]
-            out[v, :3, 3] = t.ravel()
     return out
 
 
@@ -299,8 +277,7 @@ def handeye_images(
         offset = time_offset_s
         timing = {"image_times": str(image_times), "time_offset_estimated": offset == "auto"}
         if offset == "auto":
-            T_ct = _camera_poses(q, seen, np.asarray(target.points), cam)
-            ok = np.all(np.isfinite(T_ct), axis=(1, 2))
+            ok = seen.sum(axis=1) >= 6
             if ok.sum() < MIN_AUTO_OFFSET_VIEWS:
                 raise InputError(
                     f"--time-offset auto matches the two streams' rotation speed over time and"
@@ -308,8 +285,9 @@ def handeye_images(
                     f" the target, evenly spaced, e.g. video frames); {int(ok.sum())} are too"
                     " few: give the offset in seconds (--time-offset S)"
                 )
+            T_ct = _pnp(q[ok], seen[ok], np.asarray(target.points), cam.intrinsics, cam.lensmodel)
             offset, toi = estimate_time_offset(
-                stream[0], stream[1], t_img[ok], T_ct[ok],
+                stream[0], stream[1], t_img[ok], T_ct,
                 window_s=max(0.5, 2.5 * float(np.median(np.diff(t_img[ok])))),
             )  # fmt: skip
             timing["time_offset_info"] = {

@@ -63,12 +63,8 @@ def _time_offset(text: str) -> float | str:
 def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
     """Both cameras' views in one chain: ``binjax.joint.fit_joint`` without touch-offs (the
     intrinsics, ``rt_cam1_cam0``, the hand-eye and the robot's pose errors all free)."""
-    import glob
-
-    from ..calib import detect_views, pair_images_poses
-    from ..camera import CameraModel
-    from ..io import read_robot_poses, write_cameramodel
-    from ..joint import JointData, fit_joint
+    from ..io import write_cameramodel
+    from ..joint import JointData, fit_joint, read_stereo_views
     from ._joint import warn_chi2
 
     if args.image_times is not None:
@@ -80,17 +76,12 @@ def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
             " images alone: drop --intrinsics / --target-height / --touch-off (a SCARA's"
             " height: binjax joint --touch)"
         )
-    q, seen, sizes, names, failed = detect_views(target, list(args.images))
-    files = sorted(Path(p) for p in glob.glob(args.poses))
-    if not files:
-        raise InputError(f"no pose files match {args.poses!r}; check the path and the quoting")
-    numbers, T = read_robot_poses(files if len(files) > 1 else files[0], fmt=args.pose_format)
-    by_name = {n: v for v, n in enumerate(names)}
-    paired, T, _ = pair_images_poses([Path(n) for n in names], numbers, T)
-    idx = [by_name[p.name] for p in paired]
+    q, seen, sizes, names, T, failed = read_stereo_views(
+        target, list(args.images), args.poses, pose_format=args.pose_format
+    )
     n_cams = len(args.images)
     data = JointData(
-        q=q[:, idx], seen=seen[:, idx], p_target=np.asarray(target.points, np.float64),
+        q=q, seen=seen, p_target=np.asarray(target.points, np.float64),
         T_base_flange=T, imagersizes=tuple(tuple(s) for s in sizes),
         touch_base=np.zeros((0, 3)), touch_q=np.zeros((n_cams, 0, 2)),
         touch_seen=np.zeros((n_cams, 0)), touch_bin=np.zeros(0, np.int32),
@@ -99,12 +90,9 @@ def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
     )  # fmt: skip
     chain = fit_joint(data, mode=args.mode, lensmodel="opencv5")
     warn_chi2(chain.chi2_dof, f"--sigma-px {args.sigma_px:g}")
-    rep = {**chain.report(), "target": target.name, "views": [names[i] for i in idx],
-           "failed_images": failed}  # fmt: skip
+    rep = {**chain.report(), "target": target.name, "views": names, "failed_images": failed}
     note = f"binjax handeye ({args.mode}, both cameras in one chain)"
-    cams = [CameraModel("opencv5", chain.intrinsics[k], sizes[k],
-                        np.zeros(6) if k == 0 else chain.rt_cam_cam0[k - 1])
-            for k in range(n_cams)]  # fmt: skip
+    cams = chain.cameras(sizes)
     out_files = {f"camera-{k}.cameramodel": (lambda p, c=c: write_cameramodel(p, c, note=note))
                  for k, c in enumerate(cams)}  # fmt: skip
     out_files["report.json"] = lambda p: p.write_text(json.dumps(rep, indent=2) + "\n")
@@ -113,7 +101,7 @@ def _handeye_stereo(args, target, out: Path, inputs: list) -> int:
     H = np.asarray(rep[nH])
     sig = rep["sigma"]["hand_eye_translation_mm"]
     print(
-        f"binjax handeye: {args.mode}, both cameras in one chain, {len(idx)} views,"
+        f"binjax handeye: {args.mode}, both cameras in one chain, {len(names)} views,"
         f" target {target.name}; chi2/dof {chain.chi2_dof:.3f}, {chain.n_outliers} outliers\n"
         f"  {nH}: t = {np.round(1e3 * H[:3, 3], 3).tolist()} mm"
         f" (+- {np.round(sig, 3).tolist()}); baseline {1e3 * rep['baseline_m']:.3f} mm\n"

@@ -38,7 +38,6 @@ def warn_chi2(chi2_dof: float, stated: str) -> None:
 
 
 def _joint(args) -> int:
-    from ..camera import CameraModel
     from ..io import write_cameramodel
     from ..joint import fit_joint, read_joint_inputs
     from ..targets import load_target
@@ -63,12 +62,9 @@ def _joint(args) -> int:
         )
     warn_chi2(chain.chi2_dof, f"--sigma-px {args.sigma_px:g}, --touch-sigma-px"
               f" {args.touch_sigma_px:g}")  # fmt: skip
-    cams = [
-        CameraModel(args.lensmodel, chain.intrinsics[k], data.imagersizes[k],
-                    np.zeros(6) if k == 0 else chain.rt_cam_cam0[k - 1])
-        for k in range(data.n_cams)
-    ]  # fmt: skip
-    report = {**chain.report(), **info, "target": target.name,
+    cams = chain.cameras(data.imagersizes)
+    r = chain.report()
+    report = {**r, **info, "target": target.name,
               "touch_offs_moved_mm": (1e3 * moved).tolist()}  # fmt: skip
     files = {}
     note = f"binjax joint ({args.mode}): chi2/dof {chain.chi2_dof:.3f}"
@@ -87,7 +83,6 @@ def _joint(args) -> int:
         files["uncertainty.npz"] = lambda p: np.savez(p, **m)
     files["report.json"] = lambda p: p.write_text(json.dumps(report, indent=2) + "\n")
     write_outdir(out, files, force=args.force, inputs=inputs)
-    r = chain.report()
     H = r.get("T_flange_cam0", r.get("T_base_cam0"))
     sig = r["sigma"]
     print(

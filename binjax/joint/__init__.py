@@ -12,6 +12,7 @@ draws such a problem with known truth.
 from .. import _jax  # noqa: F401
 from ._files import TOUCH_COLUMNS as TOUCH_COLUMNS
 from ._files import read_joint_inputs as read_joint_inputs
+from ._files import read_stereo_views as read_stereo_views
 from ._files import read_touch_offs as read_touch_offs
 from ._fit import MAX_REACH_M as MAX_REACH_M
 from ._fit import JointData as JointData
@@ -36,6 +37,7 @@ __all__ = [
     "fit_joint",
     "fit_sequential",
     "read_joint_inputs",
+    "read_stereo_views",
     "read_touch_offs",
     "synthetic_joint",
 ]

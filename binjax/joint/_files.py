@@ -14,40 +14,58 @@ Formats (``docs/joint.md``):
 """
 
 import csv
+import glob
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 
-from ..calib import detect_views
+from ..calib import detect_views, pair_images_poses
 from ..errors import InputError
 from ..io import read_robot_poses
 from ._fit import JointData
 
 #: the touch-off CSV's columns, in order
 TOUCH_COLUMNS = ("bin", "x_base_m", "y_base_m", "z_base_m", "u_cam0", "v_cam0", "u_cam1", "v_cam1")
-_NUM = re.compile(r"(\d+)\D*$")
 
 
-def _number(name: str) -> int:
-    m = _NUM.search(Path(name).stem.split("-")[0])
-    if m is None:
-        raise InputError(f"{name}: no view number in the name; name files like 0003-left.png")
-    return int(m.group(1))
+def read_stereo_views(
+    target, patterns: list[str], poses: str, *, pose_format: str, progress: bool = True
+) -> tuple:
+    """Detect ``target`` in every camera's images and pair the views with robot poses.
+
+    Args:
+        target: a ``binjax.targets.Target``; patterns: one glob per camera (views pair by
+            what the wildcards matched, ``binjax.calib.detect_views``); poses: a glob of pose
+            files (or one file), ``pose_format`` one of ``binjax.io.POSE_FORMATS``; a view
+            pairs with the pose whose file carries camera 0's image number
+            (``binjax.calib.pair_images_poses``).
+
+    Returns:
+        (q (n_cams, n, n_points, 2), seen (n_cams, n, n_points), imagersizes, view names
+        (camera 0's files), T_base_flange (n, 4, 4), failed_images), views in number order.
+    """
+    q, seen, sizes, names, failed = detect_views(target, patterns, progress=progress)
+    files = sorted(Path(p) for p in glob.glob(poses))
+    if not files:
+        raise InputError(f"no pose files match {poses!r}; check the path and the quoting")
+    numbers, T = read_robot_poses(files if len(files) > 1 else files[0], fmt=pose_format)
+    paired, T, _ = pair_images_poses([Path(n) for n in names], numbers, T)
+    idx = [names.index(p.name) for p in paired]
+    return q[:, idx], seen[:, idx], sizes, [names[i] for i in idx], T, failed
 
 
-def _poses(d: Path, numbers: list[int], what: str) -> np.ndarray:
+def _bin_poses(d: Path, numbers: list[int]) -> np.ndarray:
     """(len(numbers), 4, 4) ``T_base_flange`` from ``d/NNNN-flange.txt``, in that order."""
     files = sorted(d.glob("*-flange.txt"))
     if not files:
-        raise InputError(f"{what} {d} has no NNNN-flange.txt robot poses (matrix4x4, m)")
+        raise InputError(f"--bins {d} has no NNNN-flange.txt robot poses (matrix4x4, m)")
     nums, T = read_robot_poses(files, fmt="matrix4x4")
     by = dict(zip(nums, T, strict=True))
     missing = [n for n in numbers if n not in by]
     if missing:
         raise InputError(
-            f"{what} {d}: no robot pose for view(s) {missing}: give {missing[0]:04d}-flange.txt"
+            f"--bins {d}: no robot pose for bin(s) {missing}: give {missing[0]:04d}-flange.txt"
         )
     return np.stack([by[n] for n in numbers])
 
@@ -126,10 +144,10 @@ def read_joint_inputs(
     captures = Path(captures)
     if not captures.is_dir():
         raise InputError(f"--captures {captures} is not a directory")
-    q, seen, sizes, names, failed = detect_views(
-        target, [str(captures / "*-left.png"), str(captures / "*-right.png")], progress=progress
-    )
-    T = _poses(captures, [_number(n) for n in names], "--captures")
+    q, seen, sizes, names, T, failed = read_stereo_views(
+        target, [str(captures / "*-left.png"), str(captures / "*-right.png")],
+        str(captures / "*-flange.txt"), pose_format="matrix4x4", progress=progress,
+    )  # fmt: skip
     bq = bs = None
     bench_names = []
     if bench is not None:
@@ -153,7 +171,7 @@ def read_joint_inputs(
                 "eye-in-hand: the bin images were taken at robot poses: give --bins DIR with"
                 " NNNN-flange.txt for every bin number in the touch-off file"
             )
-        T_bin = _poses(Path(bins), numbers, "--bins")
+        T_bin = _bin_poses(Path(bins), numbers)
     index = {n: i for i, n in enumerate(numbers)}
     data = JointData(
         q=q, seen=seen, p_target=np.asarray(target.points, np.float64), T_base_flange=T,

@@ -19,7 +19,7 @@ import optimistix as optx
 
 from ..base import T_from_Rt
 from ..calib import HandeyeOptions, calibrate, calibrate_handeye
-from ..camera import check_lensmodel
+from ..camera import CameraModel, check_lensmodel
 from ..errors import InputError
 from . import _model
 
@@ -257,6 +257,16 @@ class RigChain:
             return p, None
         s = float(self._d["touch_sigma_px"]) if sigma_px is None else float(sigma_px)
         return p, Jy @ self.covariance @ Jy.T + s * s * Ju @ Ju.T
+
+    def cameras(self, imagersizes) -> list[CameraModel]:
+        """The fitted rig as ``CameraModel`` per camera (camera 0 the reference,
+        ``rt_cam_ref`` of camera k = ``rt_camk_cam0``), for images of ``imagersizes``
+        ((width, height) per camera)."""
+        return [
+            CameraModel(self.lensmodel, self.intrinsics[k], imagersizes[k],
+                        np.zeros(6) if k == 0 else self.rt_cam_cam0[k - 1])
+            for k in range(len(self.intrinsics))
+        ]  # fmt: skip
 
     def project(self, X_base, bin: int = 0) -> np.ndarray:
         """(n_cams, N, 2) pixels (px, (0, 0) the centre of the top-left pixel) of base-frame

@@ -123,21 +123,10 @@ def target_pixels(y, d, *, mode: str, lensmodel: str):
     return _to_cams(p_cam0, intr, ext, lensmodel)
 
 
-def touch_pixels(y, d, *, mode: str, lensmodel: str):
-    """(n_cams, n_touch, 2) predicted pixels of every touched point in its bin image."""
-    intr, ext, R_H, t_H, _, _, R_A, t_A, X = unpack(y, d)
-    n_views = d["q"].shape[1]
-    if mode == "eye-in-hand":
-        b = n_views + d["touch_bin"]
-        p_cam0 = _cam0_from_base(X, R_H, t_H, R_A[b], t_A[b], mode)
-    else:
-        p_cam0 = _cam0_from_base(X, R_H, t_H, None, None, mode)
-    return _to_cams(p_cam0, intr, ext, lensmodel)
-
-
 def base_pixels(y, d, X, b, *, mode: str, lensmodel: str):
     """(n_cams, *batch, 2) pixels of base-frame points ``X`` (*batch, 3; m) in bin image
-    ``b`` (eye-in-hand: at that image's robot pose; ignored eye-to-hand)."""
+    ``b`` (an int, or one per point; eye-in-hand: at that image's robot pose; ignored
+    eye-to-hand)."""
     intr, ext, R_H, t_H, _, _, R_A, t_A, _ = unpack(y, d)
     if mode == "eye-in-hand":
         i = d["q"].shape[1] + b
@@ -145,6 +134,12 @@ def base_pixels(y, d, X, b, *, mode: str, lensmodel: str):
     else:
         p_cam0 = _cam0_from_base(X, R_H, t_H, None, None, mode)
     return _to_cams(p_cam0, intr, ext, lensmodel)
+
+
+def touch_pixels(y, d, *, mode: str, lensmodel: str):
+    """(n_cams, n_touch, 2) predicted pixels of every touched point in its bin image."""
+    X = unpack(y, d)[-1]
+    return base_pixels(y, d, X, d["touch_bin"], mode=mode, lensmodel=lensmodel)
 
 
 def pixel_errors(y, d, *, mode: str, lensmodel: str):
