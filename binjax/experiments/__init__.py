@@ -5,6 +5,7 @@
 
 from . import calibration as calibration
 from . import dualarm as dualarm
+from . import faibish as faibish
 from . import handeye as handeye
 from . import hema_cobra as hema_cobra
 from . import hema_scara as hema_scara
@@ -22,6 +23,7 @@ REGISTRY = {
     "hema-scara": hema_scara,
     "joint": joint,
     "soft-segment": soft_segment,
+    "faibish": faibish,
 }
 
 __all__ = [
@@ -30,6 +32,7 @@ __all__ = [
     "check_report_dir",
     "calibration",
     "dualarm",
+    "faibish",
     "handeye",
     "hema_cobra",
     "hema_scara",

@@ -24,6 +24,12 @@ and wrapped travel adapters (``film``: a label under a wrinkled, glossy wrap) fr
 ``"ring_polarised"``); ``render_supersampled`` (s x s rays per pixel); ``laser_distances``
 (the reference distances, 1 mm laser noise); two ``arm6`` arms (``dual_arms``, ``Arm``) and
 ``schedule_picks``.
+
+Paper 003 (paper recycling): ``rig("faibish")`` (the paper's 640 x 480 colour pair with 4.8 mm
+lenses, 1.10 m over ``belt_003``), ``sort_objects`` / ``sort_frames`` (classes
+``SORT_CLASSES``: office paper, newsprint, magazine, cardboard, non-paper, from
+``SORT_MATERIALS``; textures ``newsprint`` / ``magazine`` beside ``paper``, ``cardboard``...)
+and the contact ultrasonic probe (``probe_reads``, ``pads_on_object``).
 """
 
 from .. import _jax  # noqa: F401
@@ -92,11 +98,33 @@ from ._scene import topmost as topmost
 from ._scene import topmost_ids as topmost_ids
 from ._shading import TARGET_SENSOR as TARGET_SENSOR
 from ._shading import Sensor as Sensor
+from ._sorting import PAPER_LABELS as PAPER_LABELS
+from ._sorting import PROBE_PAD_SPACING_M as PROBE_PAD_SPACING_M
+from ._sorting import SORT_CLASSES as SORT_CLASSES
+from ._sorting import SORT_MATERIALS as SORT_MATERIALS
+from ._sorting import Material as Material
+from ._sorting import SortFrame as SortFrame
+from ._sorting import SortObjects as SortObjects
+from ._sorting import pads_on_object as pads_on_object
+from ._sorting import probe_reads as probe_reads
+from ._sorting import sort_frames as sort_frames
+from ._sorting import sort_objects as sort_objects
 from ._supersample import render_supersampled as render_supersampled
 from ._targets3d import TargetSurface as TargetSurface
 from ._targets3d import target_surface as target_surface
 
 __all__ = [
+    "PAPER_LABELS",
+    "PROBE_PAD_SPACING_M",
+    "SORT_CLASSES",
+    "SORT_MATERIALS",
+    "Material",
+    "SortFrame",
+    "SortObjects",
+    "pads_on_object",
+    "probe_reads",
+    "sort_frames",
+    "sort_objects",
     "Arm",
     "BIN_ORIGIN_BASE",
     "DUALARM_OBJECTS",

@@ -34,6 +34,8 @@ from ._scene import (
     FACE_RIM,
     FACE_TABLE,
     FILM,
+    MAGAZINE,
+    NEWSPRINT,
     PLAIN,
     PRINT,
     Light,
@@ -354,7 +356,7 @@ def render_view(
     ks_obj, shin = acc[8], acc[9]
     used = set(scene.textures_used)
     tex_in, kw = (code, tuple(p_obj), jnp.where(is_obj, face_best, 4), prm, idc), {}
-    if used & {PRINT, FILM}:  # 002's prints: materialised inputs keep their loops small
+    if used & {PRINT, FILM, NEWSPRINT, MAGAZINE}:  # prints: materialised inputs, small loops
         *tex_in, fp = jax.lax.optimization_barrier((*tex_in, footprint(rays, t_hit, nv, d)))
         kw = {"footprint_m": fp}
     tex = texture_factor(

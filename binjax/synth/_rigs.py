@@ -142,12 +142,58 @@ def _conveyor() -> Rig:
     return Rig("conveyor", cams, "base", _look_down_T(BIN_ORIGIN_BASE + [0.0, 0.05, 0.60]), True)
 
 
-RIGS = {"stereo70": _stereo70, "fixed800": _fixed800, "conveyor": _conveyor, "dualarm": _dualarm}
+# 003's pair as the paper describes it: camera 0's lens centre above the belt (m), baseline (m).
+FAIBISH_HEIGHT_M = 1.10
+FAIBISH_BASELINE_M = 0.30
+FAIBISH_TOE_IN_RAD = 0.10
+
+
+def _toe_in_t(b: float, a: float) -> list:
+    """t_cam1_cam0 (m) of camera 1 centred ``b`` along camera 0's x, turned by ``a`` (rad)
+    about its y toward camera 0: ``-R_y(a) (b, 0, 0)``."""
+    return [-b * np.cos(a), 0.0, b * np.sin(a)]
+
+
+def _faibish() -> Rig:
+    """003 (Faibish et al., paper recycling) as written: two fixed colour cameras, 640 x 480,
+    4.8 mm lenses, over the conveyor (``belt_003``).
+
+    Optics: the paper gives the lens (4.8 mm) and the format (640 x 480), not the sensor; the
+    pixel pitch assumed is 10 um (a 1/2" CCD, 6.4 x 4.8 mm), so f = 480 px (a 67 x 53 deg
+    field of view), principal points near the centre, mild barrel distortion (k1 -0.12, k2
+    0.03 on camera 0; camera 1 slightly different). Camera 1 sits 300 mm along camera 0's x,
+    toed in by 0.10 rad about its y (its axis turned toward camera 0's).
+
+    Pose: camera 0's centre 1.10 m above the belt, looking straight down, image x along base
+    -y. Each camera sees about 1.5 x 1.1 m of the belt (2.3 mm a pixel at the belt's
+    centre); the 50 cm circle cube fits whole in both views standing on the belt, or held up.
+    """
+    cams = (
+        _camera((480.0, 480.0), 321.0, 238.0, (-0.12, 0.03, 0.0, 0.0, 0.0)),
+        _camera(
+            (481.0, 480.5),
+            318.0,
+            241.0,
+            (-0.11, 0.028, 0.0, 0.0, 0.0),
+            rt=[0.0, FAIBISH_TOE_IN_RAD, 0.0, *_toe_in_t(FAIBISH_BASELINE_M, FAIBISH_TOE_IN_RAD)],
+        ),
+    )
+    p = BIN_ORIGIN_BASE + [0.0, FAIBISH_BASELINE_M / 2, FAIBISH_HEIGHT_M]
+    return Rig("faibish", cams, "base", _look_down_T(p), True)
+
+
+RIGS = {
+    "stereo70": _stereo70,
+    "fixed800": _fixed800,
+    "conveyor": _conveyor,
+    "dualarm": _dualarm,
+    "faibish": _faibish,
+}
 
 
 def rig(name: str) -> Rig:
-    """The named rig (``stereo70``, ``fixed800``, ``conveyor``, ``dualarm``); ValueError names
-    the choices."""
+    """The named rig (``stereo70``, ``fixed800``, ``conveyor``, ``dualarm``, ``faibish``);
+    ValueError names the choices."""
     try:
         return RIGS[name]()
     except KeyError:

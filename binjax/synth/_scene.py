@@ -19,7 +19,10 @@ from ..errors import InputError
 # Texture codes (``Scene.texture``). ``print`` and ``film`` are paper 002's objects (the
 # charging cradle's printed top; the travel adapter's label under a wrinkled plastic wrap,
 # whose wrinkles perturb the specular normal): both box-filtered over each pixel's footprint.
+# ``newsprint`` and ``magazine`` are paper 003's recycling grades (narrow text columns and a
+# halftone photo; a strong-contrast halftone photo and bold text lines), box-filtered too.
 WOOD, PAPER, CARDBOARD, PLASTIC, CLOTH, METAL, RANDOM, PLAIN, PRINT, FILM = range(10)
+NEWSPRINT, MAGAZINE = 10, 11  # appended: the codes above keep their numbers
 TEXTURES = {
     "wood": WOOD,
     "paper": PAPER,
@@ -31,6 +34,8 @@ TEXTURES = {
     "plain": PLAIN,
     "print": PRINT,
     "film": FILM,
+    "newsprint": NEWSPRINT,
+    "magazine": MAGAZINE,
 }
 
 # Face codes of a hit (``Frame.face``): the box face +x, -x, +y, -y, +z, -z of the object

@@ -10,7 +10,9 @@ Paper 002's objects: ``print`` (a charging cradle's printed top: logo, a
 brand word, text lines, a matrix code) and ``film`` (a travel adapter's printed label under a
 plastic wrap whose wrinkles perturb the specular normal, ``film_normal_offset``). Their print
 is box-filtered over each pixel's footprint on the surface (``footprint_m``), so it does not
-alias and both cameras of a pair see the same print.
+alias and both cameras of a pair see the same print. Paper 003's recycling grades, filtered
+the same way: ``newsprint`` (dense text in 33 mm columns, a halftone photo) and ``magazine``
+(a strong-contrast halftone photo, bold text lines), on the +z face.
 """
 
 import dataclasses
@@ -22,7 +24,20 @@ import numpy as np
 
 from ..errors import InputError
 from ..segment import gaussian_blur
-from ._scene import CARDBOARD, CLOTH, FILM, METAL, PAPER, PLAIN, PLASTIC, PRINT, RANDOM, WOOD
+from ._scene import (
+    CARDBOARD,
+    CLOTH,
+    FILM,
+    MAGAZINE,
+    METAL,
+    NEWSPRINT,
+    PAPER,
+    PLAIN,
+    PLASTIC,
+    PRINT,
+    RANDOM,
+    WOOD,
+)
 
 
 def _hash(ix, iy, seed):
@@ -234,6 +249,188 @@ def adapter_label(x, y, w, design):
     return (0.03 + 0.95 * (1.0 - 0.92 * ink)).astype(x.dtype)
 
 
+# ------------------------------------------------------------------ 003's paper grades
+# Newsprint and magazine pages are built from periodic bands (text lines, column gutters, the
+# halftone screen's square dots: products of 1-D bands, box-filtered exactly over the
+# footprint w while resolved, w <= period / 2, then fading into their mean by w = period),
+# random cells (letters, word spaces, stroke bits: the 2 or 3 cells the box touches, their
+# random detail fading as 1 / (cells under the box) into the mean) and value noise (its finer
+# octaves fading as 1 / (1 + (w / cell)^2)). Every filter keeps the local mean ink, so a
+# coarse camera sees the page's grey average instead of moire.
+NEWS_COLUMN_M = 0.1 / 3  # column pitch: 3 columns per 100 mm
+NEWS_GUTTER_M = 0.005  # white gutter between columns
+NEWS_CELL_M = 0.00036  # stroke cell: glyphs 3 x 5 cells (1.08 x 1.8 mm) at 4 x 10 cells
+NEWS_SCREEN_M = 0.001  # halftone screen period (45 degrees)
+MAGAZINE_SCREEN_M = 0.0005  # halftone screen period (15 +- 11 degrees per object)
+MAGAZINE_CELL_M = 0.0007  # bold text: glyphs 2.1 x 3.5 mm at 2.8 mm, lines every 5.6 mm
+
+
+def _seg(x, w, a, b):
+    """Fraction of the box [x - w/2, x + w/2] inside [a, b] (a point sample at w = 0; no
+    cancellation: the two half-widths are clipped separately)."""
+    wc = jnp.maximum(w, 1e-9)
+    c = jnp.minimum(0.5, (b - x) / wc) + jnp.minimum(0.5, (x - a) / wc)
+    return jnp.clip(c, 0.0, jnp.clip((b - a) / wc, 0.0, 1.0))
+
+
+def _band(x, w, period, lo, hi):
+    """Fraction of the box [x - w/2, x + w/2] covered by the periodic band [lo, hi) (mod
+    ``period``, 0 <= lo <= hi <= period): the exact box filter (the three nearest bands) while
+    the band is resolved (``w <= period / 2``: two pixels a period), fading into the mean
+    ``(hi - lo) / period`` by ``w = period`` (finer bands would alias into moire)."""
+    duty = (hi - lo) / period
+    k = jnp.floor(x / period)
+    t = x - k * period  # in [0, period): small numbers, no float32 cancellation
+    box = sum(_seg(t, w, j * period + lo, j * period + hi) for j in (-1, 0, 1))
+    return duty + (box - duty) * jnp.clip(2.0 - 2.0 * w / period, 0.0, 1.0)
+
+
+def _fade(w, cell):
+    """Weight of random detail of scale ``cell`` under a footprint ``w``."""
+    r = w / cell
+    return 1.0 / (1.0 + r * r)
+
+
+def _text_ink(x, y, w, cell, seed, *, pitch, glyph, density, space):
+    """Box-filtered ink of an endless page of text: lines every ``pitch[1]`` cells whose
+    glyphs (``glyph`` cells, one every ``pitch[0]`` cells; a space with probability ``space``)
+    are random stroke bits of ``density``. Mean ink ``density (1 - space) (glyph / pitch)``
+    (both axes multiplied)."""
+    px, py = pitch[0] * cell, pitch[1] * cell
+    gx, gy = glyph[0] * cell, glyph[1] * cell
+    line = _band(y, w, py, 0.0, gy)
+    j = jnp.floor(y / py).astype(jnp.int32)  # the line under the footprint's centre
+    kf = jnp.floor(x / px)
+    t, k = x - kf * px, kf.astype(jnp.int32)
+    wc = jnp.minimum(w, px)
+    chars = sum(
+        (_hash(k + d, j, seed) >= space).astype(x.dtype) * _seg(t, wc, d * px, d * px + gx)
+        for d in (-1, 0, 1)
+    )  # the letters and spaces the box touches
+    mean = (1.0 - space) * _band(x, w, px, 0.0, gx)
+    chars = chars + (mean - chars) * jnp.clip(1.0 - px / jnp.maximum(w, 1e-9), 0.0, 1.0)
+    ix, iy = jnp.floor(x / cell).astype(jnp.int32), jnp.floor(y / cell).astype(jnp.int32)
+    bit = (_hash(ix, iy, seed + 1) < density).astype(x.dtype)
+    strokes = density + (bit - density) * jnp.minimum(1.0, cell / jnp.maximum(w, 1e-9))
+    return line * chars * strokes
+
+
+def _screen(x, y, w, tone, period, angle):
+    """Box-filtered ink of a halftone screen: square dots of area ``tone`` (0..1) of the cell,
+    one per ``period`` on a lattice turned by ``angle`` (rad; the footprint is taken as a box
+    in the lattice's frame). Mean ink ``tone``."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    a, b = c * x + s * y, c * y - s * x
+    side = period * jnp.sqrt(jnp.clip(tone, 0.0, 1.0))
+    lo = 0.5 * (period - side)
+    return _band(a, w, period, lo, lo + side) * _band(b, w, period, lo, lo + side)
+
+
+def _layout_seed(params, seed):
+    """An int32 hash seed per object from its slot and its first two texture parameters."""
+    q0 = jnp.floor((params[0] + 1.0) * 4096.0).astype(jnp.int32)
+    q1 = jnp.floor((params[1] + 1.0) * 4096.0).astype(jnp.int32)
+    return seed.astype(jnp.int32) * 977 + q0 * 131 + q1 * 7
+
+
+def newsprint(x, y, w, params, seed):
+    """A newspaper page (the sheet's +z face; the grey paper is the object's albedo).
+
+    Dense text in columns ``NEWS_COLUMN_M`` = 33.3 mm apart (3 per 100 mm) with 5 mm white
+    gutters, shifted by ``params[1]`` (+- half a column); lines every 3.6 mm of glyphs 1.8 mm
+    tall and 1.08 mm wide at a 1.44 mm pitch, 18 % word spaces, stroke bits (0.36 mm) of
+    density 0.55: mean ink 0.17 in a column. Where ``params[2] > -0.4`` (70 % of uniform
+    draws) a halftone photo replaces the text of the column under the sheet's centre (two
+    columns where ``params[3] > 0.3``), 30-60 mm tall (``params[0]``), centred at y =
+    ``20 mm params[3]``: a 45-degree screen of 1 mm period whose square dots cover the tone of
+    a two-octave value-noise image (12 and 4 mm cells, tones 0.04-0.92). A faint fibre mottle
+    (0.8 and 5 mm value noise, +-4 % and +-3 %) everywhere. Ink factor 0.15 (dark grey).
+
+    Args:
+        x, y: (...,) hit coordinates on the top face, object frame (m, origin at the centre).
+        w: (...,) footprint width (m; 0 = point samples).
+        params: (4,) tuple of (...,) texture parameters in [-1, 1] (the layout).
+        seed: (...,) integer seed (the object's slot).
+
+    Returns:
+        (...,) albedo factor in about [0.14, 1.07], dtype of ``x``.
+    """
+    lay = _layout_seed(params, seed)
+    pc, gut = NEWS_COLUMN_M, NEWS_GUTTER_M
+    x_off = 0.5 * pc * params[1]
+    col = _band(x - x_off, w, pc, 0.0, pc - gut)
+    text = col * _text_ink(x, y, w, NEWS_CELL_M, lay, pitch=(4, 10), glyph=(3, 5),
+                           density=0.55, space=0.18)  # fmt: skip
+    x0 = x_off + jnp.floor(-x_off / pc) * pc  # the column under the sheet's centre
+    x1 = x0 + pc - gut + jnp.where(params[3] > 0.3, pc, 0.0)
+    hy, yc = 0.5 * (0.045 + 0.015 * params[0]), 0.02 * params[3]
+    has = (params[2] > -0.4).astype(x.dtype)
+    region = has * _seg(x, w, x0, x1) * _seg(y, w, yc - hy, yc + hy)
+    n = 0.6 * _value_noise(x, y, 0.012, lay + 3)
+    n = n + 0.4 * (0.5 + (_value_noise(x, y, 0.004, lay + 4) - 0.5) * _fade(w, 0.004))
+    tone = jnp.clip(0.45 + 1.6 * (n - 0.5), 0.04, 0.92)
+    photo = _screen(x, y, w, tone, NEWS_SCREEN_M, 0.25 * math.pi)
+    ink = text + (photo - text) * region
+    mottle = 1.0 + 0.08 * (_value_noise(x, y, 0.0008, lay + 5) - 0.5) * _fade(w, 0.0008)
+    mottle = mottle + 0.06 * (_value_noise(x, y, 0.005, lay + 6) - 0.5)
+    return ((1.0 - 0.85 * ink) * mottle).astype(x.dtype)
+
+
+def magazine(x, y, w, params, seed):
+    """A magazine page (the sheet's +z face; its gloss is the object's specular parameters).
+
+    A strong-contrast photo over the whole page: three octaves of value noise (28, 14 and
+    7 mm cells) stretched 2.4 times about mid-grey (tones 0.02-0.98), screened at
+    ``MAGAZINE_SCREEN_M`` = 0.5 mm with square dots at 15 +- 11 degrees (``params[1]``). A
+    white box of 3-5 bold text lines (``params[3]``) 45-85 mm wide (``params[0]``) near the
+    sheet's centre (``params[2]``, ``params[3]``): glyphs 2.1 x 3.5 mm at 2.8 mm, lines every
+    5.6 mm, stroke bits (0.7 mm) of density 0.7, 15 % spaces. Ink factor 0.08.
+
+    Args and returns as :func:`newsprint` (factor in [0.08, 1]).
+    """
+    lay = _layout_seed(params, seed)
+    n = 0.5 * _value_noise(x, y, 0.028, lay + 7) + 0.3 * _value_noise(x, y, 0.014, lay + 8)
+    n = n + 0.2 * (0.5 + (_value_noise(x, y, 0.007, lay + 9) - 0.5) * _fade(w, 0.007))
+    tone = jnp.clip(0.5 + 2.4 * (n - 0.5), 0.02, 0.98)
+    photo = _screen(x, y, w, tone, MAGAZINE_SCREEN_M, 0.26 + 0.19 * params[1])
+    cell = MAGAZINE_CELL_M
+    n_lines = 3.0 + jnp.floor(1.499 * (params[3] + 1.0))
+    bx0 = -0.045 + 0.02 * params[2]
+    bx1 = bx0 + 0.065 + 0.02 * params[0]
+    by0 = -0.035 + 0.01 * params[3]
+    by1 = by0 + n_lines * 8 * cell
+    m = 0.002  # the white box's margin
+    box = _seg(x, w, bx0 - m, bx1 + m) * _seg(y, w, by0 - m, by1)
+    text = _text_ink(x - bx0, y - by0, w, cell, lay + 10, pitch=(4, 8), glyph=(3, 5),
+                     density=0.7, space=0.15)  # fmt: skip
+    text = text * _seg(x, w, bx0, bx1) * _seg(y, w, by0, by1)
+    ink = photo * (1.0 - box) + text
+    return (1.0 - 0.92 * ink).astype(x.dtype)
+
+
+def _grid_footprint(p_obj, face, seed):
+    """(H, W) footprint width (m) from the hit points of each pixel's neighbours on the same
+    object face (the smaller of the two differences along each image axis, their geometric
+    mean; at most 20 mm): for callers that pass no ``footprint_m``. Other shapes (chosen
+    pixels) give 0 (point samples)."""
+    x = p_obj[0]
+    if x.ndim != 2 or min(x.shape) < 2:
+        return jnp.zeros_like(x)
+    key = seed.astype(jnp.int32) * 8 + face.astype(jnp.int32)
+    big = jnp.asarray(1.0, x.dtype)
+
+    def along(axis):
+        d2 = sum(jnp.diff(p, axis=axis) ** 2 for p in p_obj)
+        d = jnp.where(jnp.diff(key, axis=axis) == 0, jnp.sqrt(d2), big)
+        pad = jnp.full_like(jnp.take(d, jnp.array([0]), axis=axis), big)
+        return jnp.minimum(jnp.concatenate([d, pad], axis), jnp.concatenate([pad, d], axis))
+
+    gx, gy = along(1), along(0)
+    ok_x, ok_y = gx < 0.5, gy < 0.5
+    g = jnp.where(ok_x & ok_y, jnp.sqrt(gx * gy), jnp.where(ok_x, gx, jnp.where(ok_y, gy, 0.0)))
+    return jnp.minimum(g, 0.02).astype(x.dtype)
+
+
 def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
     """Albedo multiplier of each hit from its texture (float32, shape of ``code``).
 
@@ -245,7 +442,9 @@ def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
         params: (4,) tuple of per-pixel texture parameters.
         seed: per-pixel integer seed (the object's slot).
         footprint_m: per-pixel width (m) of the pixel's footprint on the surface, the box
-            filter of ``print`` and ``film`` (None: point samples); other textures ignore it.
+            filter of ``print``, ``film``, ``newsprint`` and ``magazine`` (None: point samples
+            for ``print`` and ``film``; ``newsprint`` and ``magazine`` then estimate it from
+            the neighbouring pixels' hit points, ``_grid_footprint``); other textures ignore it.
     """
     x, y, z = p_obj
     ax = face // 2
@@ -290,6 +489,16 @@ def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
             top = face == 4  # the print is on the object's +z face
             fn = cradle_print if c == PRINT else adapter_label
             f = jnp.where(top, fn(x, y, w, params[0]), 1.0)
+        elif c in (NEWSPRINT, MAGAZINE):
+            if footprint_m is None:
+                w = _grid_footprint(p_obj, face, seed)
+            else:
+                w = footprint_m.astype(x.dtype)
+            # materialised inputs: XLA then compiles the page once, not fused into every
+            # producer of x, y (seconds of compile time in the renderer otherwise)
+            xb, yb, wb, pb, sb = jax.lax.optimization_barrier((x, y, w, tuple(params), seed))
+            fn = newsprint if c == NEWSPRINT else magazine
+            f = jnp.where(face == 4, fn(xb, yb, wb, pb, sb), 1.0)  # ink on +z only
         else:
             raise ValueError(f"unknown texture code {c}")
         out = jnp.where(code == c, f.astype(out.dtype), out)
@@ -459,6 +668,8 @@ __all__ = [
     "texture_factor",
     "cradle_print",
     "adapter_label",
+    "newsprint",
+    "magazine",
     "film_normal_offset",
     "Sensor",
     "TARGET_SENSOR",
@@ -473,4 +684,6 @@ __all__ = [
     "PLAIN",
     "PRINT",
     "FILM",
+    "NEWSPRINT",
+    "MAGAZINE",
 ]
