@@ -20,6 +20,7 @@ from skimage.filters import threshold_otsu
 from binjax import recycle as RC
 from binjax.camera import CameraModel
 from binjax.errors import InputError
+from binjax.lie import T_from_rt, rt_from_T
 
 pytestmark = pytest.mark.usefixtures("strict_dtype_promotion")
 
@@ -516,3 +517,52 @@ def test_bad_input_says_what_to_do(belt_scene):
         RC.hough_orientation(np.eye(3, dtype=bool), min_votes=50)
     with pytest.raises(InputError, match="empty"):
         RC.hough_orientation(np.zeros((8, 8), bool))
+
+
+def test_plane_centroid_stereo_removes_the_perspective_bias():
+    """Four thin sheets (0.05 mm film, 170-250 mm, turned 0.4-1.2 rad) rendered by
+    rig("faibish") (camera 1 toed in by 0.1 rad, barrel distortion), their true masks: the
+    plane-centroid stereo's top-face centre within 1 mm in height and 0.3 mm across
+    (measured: <= 0.43 mm / 0.06 mm), where the paper's centroid stereo (distorted centroids,
+    pinhole P) is >= 5 mm off in height (measured 9.3-19.3 mm) and ray centroids alone still
+    >= 2 mm (measured 4.0-7.1 mm). Sheets with edges along the pixel grid are not used: a
+    binary mask's extent is then quantised to whole pixels (an edge up to 0.5 px off, not
+    averaged along the edge), 1-5 mm in height at this rig's 2.3 mm pixels and 0.27 base /
+    height ratio (measured on axis-aligned sheets: 0.1-4.9 mm)."""
+    from binjax.synth import belt_003, make_scene, render_stereo, rig
+
+    r = rig("faibish")
+    T_base_cam0 = np.asarray(r.T_mount_cam0)
+    T0 = np.linalg.inv(T_base_cam0)
+    T1 = np.asarray(T_from_rt(jnp.asarray(r.cameras[1].rt_cam_ref))) @ T0
+    cams = [
+        CameraModel(c.lensmodel, np.asarray(c.intrinsics), c.imagersize, np.asarray(rt_from_T(T)))
+        for c, T in zip(r.cameras, (T0, T1), strict=True)
+    ]
+    belt = belt_003()
+    sizes = np.array([[0.25, 0.20, 5e-5], [0.22, 0.17, 5e-5], [0.20, 0.18, 5e-5],
+                      [0.17, 0.15, 5e-5]])  # fmt: skip
+    T = np.tile(np.eye(4), (4, 1, 1))
+    T[:, :3, 3] = [[-0.25, -0.12, 2.5e-5], [0.25, -0.12, 2.5e-5], [-0.25, 0.13, 2.5e-5],
+                   [0.22, 0.14, 2.5e-5]]  # fmt: skip
+    for k, yaw in enumerate((0.4, 0.9, -0.7, 1.2)):  # edges off the pixel grid (module note)
+        c, s = np.cos(yaw), np.sin(yaw)
+        T[k, :2, :2] = [[c, -s], [s, c]]
+    T_base = np.einsum("ij,njk->nik", np.asarray(belt.T), T)
+    scene = make_scene(T_base, sizes, bin=belt, texture=["plastic"] * 4,
+                       albedo=[(0.8, 0.8, 0.8)] * 4)  # fmt: skip
+    with jax.numpy_dtype_promotion("standard"):  # the renderer is not strict-promotion clean
+        f = render_stereo(jax.random.key(0), scene, r, light="conveyor", noise=False, depth=False)
+    masks = np.asarray(f.mask)
+    P = [RC.projection_matrix(cam) for cam in cams]
+    for k in range(4):
+        top = T_base[k, :3, 3] + [0.0, 0.0, sizes[k, 2] / 2]
+        m = [masks[i] == k + 1 for i in range(2)]
+        paper = [np.argwhere(mi)[:, ::-1].mean(axis=0) for mi in m]
+        p_paper = np.asarray(RC.centroid_stereo(P[0], P[1], *paper))
+        rays = [RC.mask_ray_centroid(cam, mi) for cam, mi in zip(cams, m, strict=True)]
+        p_rays = np.asarray(RC.centroid_stereo(P[0], P[1], *rays))
+        p = RC.plane_centroid_stereo(cams, m, float(p_rays[2]))
+        assert abs(p[2] - top[2]) < 1e-3 and np.linalg.norm(p[:2] - top[:2]) < 3e-4, (k, p - top)
+        assert abs(p_paper[2] - top[2]) > 5e-3, (k, p_paper - top)
+        assert abs(p_rays[2] - top[2]) > 2e-3, (k, p_rays - top)

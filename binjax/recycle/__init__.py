@@ -10,6 +10,10 @@ recycling"): objects on a conveyor under two fixed colour cameras, located witho
 3. Stereo without matching: sub-pixel centroids (``mask_centroid``, ``ObjectMasks.centroids``)
    solved for (X, Y, Z) by pseudo-inverse least squares (``centroid_stereo``, from
    ``projection_matrix``); ``triangulate_centroids`` is the same through ``binjax.stereo``.
+   binjax's better position for flat objects: ``plane_centroid_stereo`` (the top face's
+   centroid where both outlines, back-projected onto a horizontal plane, agree: free of the
+   perspective bias of image centroids); ``pair_objects`` pairs a frame's left and right
+   blobs by the epipolar line.
 4. Orientation by a Hough transform (``hough_orientation``; ``moment_orientation`` beside it).
 5. Belt motion during the latency (``predict_on_belt``, ``plan_pick``).
 
@@ -30,6 +34,13 @@ from ._masks import object_masks as object_masks
 from ._moments import mask_centroid as mask_centroid
 from ._moments import moment_orientation as moment_orientation
 from ._orient import hough_orientation as hough_orientation
+from ._plane import T_cam_ref as T_cam_ref
+from ._plane import fundamental_matrix as fundamental_matrix
+from ._plane import mask_ray_centroid as mask_ray_centroid
+from ._plane import pair_objects as pair_objects
+from ._plane import pinhole_pixels as pinhole_pixels
+from ._plane import plane_centroid_stereo as plane_centroid_stereo
+from ._plane import yaw_on_plane as yaw_on_plane
 from ._position import centroid_stereo as centroid_stereo
 from ._position import projection_matrix as projection_matrix
 from ._position import triangulate_centroids as triangulate_centroids
@@ -66,6 +77,13 @@ __all__ = [
     "projection_matrix",
     "centroid_stereo",
     "triangulate_centroids",
+    "pinhole_pixels",
+    "mask_ray_centroid",
+    "fundamental_matrix",
+    "pair_objects",
+    "plane_centroid_stereo",
+    "yaw_on_plane",
+    "T_cam_ref",
     "hough_orientation",
     "predict_on_belt",
     "PickPlan",

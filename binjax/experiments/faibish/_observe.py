@@ -1,0 +1,164 @@
+"""The belt rendered and seen: segmentation, pairing, position, orientation, features."""
+
+import time
+
+import cv2
+import jax
+import numpy as np
+from tqdm import tqdm
+
+from ...camera import CameraModel
+from ...recycle import (
+    T_cam_ref,
+    centroid_stereo,
+    fundamental_matrix,
+    hough_orientation,
+    mask_ray_centroid,
+    object_masks,
+    pair_objects,
+    plane_centroid_stereo,
+    projection_matrix,
+    reference_frames,
+    yaw_on_plane,
+)
+from ...synth import (
+    belt_003,
+    make_scene,
+    render_stereo,
+    render_supersampled,
+    rig,
+    sort_frames,
+)
+from ...texture import FEATURE_NAMES, object_features
+from ._config import Config
+
+
+def _empty_scene():
+    return make_scene(np.eye(4)[None], [[0.01, 0.01, 0.01]], bin=belt_003(), valid=[False])
+
+
+def _render(key, scene, r, cfg):
+    if cfg.supersample > 1:
+        f = render_supersampled(
+            key, scene, r, light="conveyor", supersample=cfg.supersample, depth=False
+        )
+    else:
+        f = render_stereo(key, scene, r, light="conveyor", depth=False)
+    return np.asarray(f.images), np.asarray(f.mask)
+
+
+def _angle_diff(a, b) -> float:
+    """|a - b| modulo pi (rad), in [0, pi / 2]."""
+    d = (a - b) % np.pi
+    return float(min(d, np.pi - d))
+
+
+def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = True) -> dict:
+    """Render the objects' frames, segment, pair, locate, orient and describe every object.
+
+    Returns per object (NaN / -1 where it was not found): features (n, 11), positions per
+    method (n, 3) base m, yaw error (rad), the estimated footprint (mm), the truth, and the
+    timing of the per-frame stages (s)."""
+    r = rig("faibish")
+    k_ref, k_lay, k_img = jax.random.split(key, 3)
+    refs = [_render(k, _empty_scene(), r, cfg)[0] for k in jax.random.split(k_ref, cfg.n_reference)]
+    ref = [reference_frames([x[c] for x in refs]) for c in range(2)]
+    frames = sort_frames(k_lay, objects, per_frame=cfg.per_frame)
+    belt_T = np.asarray(belt_003().T)
+    n = len(objects)
+    feats = np.full((n, len(FEATURE_NAMES)), np.nan)
+    methods = ("paper", "binjax", "measured", "truth")
+    P = {m: [projection_matrix(c) for c in cams] for m, cams in chains.items()}
+    cams = chains["binjax"]
+    F = fundamental_matrix(cams)
+    pos = {m: np.full((n, 3), np.nan) for m in methods}
+    yaw_err = {m: np.full(n, np.nan) for m in ("binjax", "measured")}
+    footprint = np.full((n, 2), np.nan)
+    true_p, true_yaw = np.zeros((n, 3)), np.zeros(n)
+    found = np.zeros(n, bool)
+    split_or_merged = 0
+    times = {"segment": [], "pair": [], "position": [], "orient": [], "features": []}
+    n_sub = []
+    keys = jax.random.split(k_img, len(frames))
+    it = tqdm(frames, desc=desc, disable=not progress)
+    for fi, fr in enumerate(it):
+        images, masks = _render(keys[fi], fr.scene, r, cfg)
+        T_base = belt_T @ fr.T_belt_obj
+        for j, i in enumerate(fr.index):
+            true_p[i] = T_base[j, :3, 3] + T_base[j, :3, 2] * objects.size_m[i, 2] / 2
+            true_yaw[i] = np.arctan2(T_base[j, 1, 0], T_base[j, 0, 0])
+        t0 = time.perf_counter()
+        om = [object_masks(images[c], ref[c]) for c in range(2)]
+        t1 = time.perf_counter()
+        pairs = pair_objects(om[0], om[1], cams, F)
+        t2 = time.perf_counter()
+        n_sub.append(int(np.sum(om[0].occupied)))
+        if fi == 0:
+            first = {"image": images[0], "objects": om[0], "reference": ref[0]}
+        gray = np.mean(images[0], axis=2).round().astype(np.uint8)
+        tp = to = tf = 0.0
+        for a, b in pairs:
+            ml = om[0].labels == a
+            # truth: the slot covering most of the blob (scoring only)
+            ids, cnt = np.unique(masks[0][ml], return_counts=True)
+            k = int(ids[np.argmax(cnt)]) - 1
+            if k < 0 or k >= len(fr.index):
+                continue
+            i = int(fr.index[k])
+            if found[i]:
+                split_or_merged += 1
+                continue
+            found[i] = True
+            s0 = time.perf_counter()
+            cl, cr = np.asarray(om[0].centroids[a - 1]), np.asarray(om[1].centroids[b - 1])
+            pos["paper"][i] = np.asarray(_stereo(*P["binjax"], cl, cr))
+            pos["measured"][i] = np.asarray(_stereo(*P["measured"], cl, cr))
+            rc = [mask_ray_centroid(cams[c], om[c].labels == lab) for c, lab in ((0, a), (1, b))]
+            p_rc = np.asarray(_stereo(*P["binjax"], rc[0], rc[1]))
+            pair_masks = (om[0].labels == a, om[1].labels == b)
+            pos["binjax"][i] = plane_centroid_stereo(cams, pair_masks, float(p_rc[2]))
+            s1 = time.perf_counter()
+            theta = float(hough_orientation(ml))
+            for m in ("binjax", "measured"):
+                yaw = yaw_on_plane(chains[m][0], cl, theta, pos["binjax"][i][2])
+                yaw_err[m][i] = _angle_diff(yaw, true_yaw[i])
+            rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
+            footprint[i] = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], pos["binjax"][i])
+            s2 = time.perf_counter()
+            feats[i] = np.asarray(object_features(gray, ml, levels=cfg.levels))
+            s3 = time.perf_counter()
+            tp, to, tf = tp + s1 - s0, to + s2 - s1, tf + s3 - s2
+            # the true chain (a diagnosis row, not timed)
+            pos["truth"][i] = plane_centroid_stereo(chains["truth"], pair_masks, float(p_rc[2]))
+        for name, v in (
+            ("segment", t1 - t0),
+            ("pair", t2 - t1),
+            ("position", tp),
+            ("orient", to),
+            ("features", tf),
+        ):
+            times[name].append(v)
+    return {
+        "features": feats,
+        "positions": pos,
+        "yaw_error": yaw_err,
+        "footprint_mm": footprint,
+        "true_p": true_p,
+        "true_yaw": true_yaw,
+        "found": found,
+        "duplicates": split_or_merged,
+        "times": {k: np.asarray(v) for k, v in times.items()},
+        "occupied_subframes": np.asarray(n_sub),
+        "n_frames": len(frames),
+        "first": first,
+    }
+
+
+_stereo = jax.jit(centroid_stereo)
+
+
+def _px_size_m(cam: CameraModel, p_base) -> float:
+    """Size (m) of one pixel at the point ``p_base`` for the camera (pinhole, mean f)."""
+    T = T_cam_ref(cam)
+    z = (T[:3, :3] @ p_base + T[:3, 3])[2]
+    return float(z / np.mean(np.asarray(cam.intrinsics[:2])))

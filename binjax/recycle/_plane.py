@@ -1,0 +1,219 @@
+"""binjax's better position for paper 003's flat objects, and the pairing of an object's two
+blobs (numpy + OpenCV on the host, ``binjax.camera`` for the lens).
+
+- ``pinhole_pixels``: distorted pixels -> the pinhole image of the same rays (the pixels
+  ``centroid_stereo``'s pinhole P expects).
+- ``mask_ray_centroid``: a mask's centroid as the mean of its pixels' undistorted rays.
+- ``fundamental_matrix`` / ``pair_objects``: the left / right blobs of one object, by the
+  epipolar line (the paper's "without matching" locates from centroids; with several objects
+  in a frame the blobs still have to be paired).
+- ``plane_centroid_stereo``: the top face's centroid on the horizontal plane where both
+  cameras' outlines agree: exact under perspective and distortion for a flat face, where an
+  image centroid is biased (a toed-in camera moves it by a fraction of a pixel; at a 130 px
+  disparity that is several mm of height).
+- ``yaw_on_plane``: an image direction (``hough_orientation``) as a yaw on that plane.
+
+Cameras are ``binjax.camera.CameraModel`` whose ``rt_cam_ref`` maps the reference (robot base)
+frame into the camera; the plane is ``z = Z`` of that frame (z up). Metres, radians, pixels
+with (0, 0) the centre of the top-left pixel.
+"""
+
+import functools
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..camera import CameraModel, ray_centroid, unproject
+from ._position import projection_matrix
+
+
+@functools.partial(jax.jit, static_argnames=("lensmodel",))
+def _pinhole_jit(q, intrinsics, *, lensmodel):
+    v, _ = unproject(q, intrinsics, lensmodel=lensmodel)
+    xy = v[..., :2] / v[..., 2:3]
+    return jnp.stack(
+        [intrinsics[0] * xy[..., 0] + intrinsics[2], intrinsics[1] * xy[..., 1] + intrinsics[3]], -1
+    )
+
+
+def pinhole_pixels(cam: CameraModel, q) -> np.ndarray:
+    """Distorted pixels -> the pinhole image of the same rays.
+
+    Args:
+        cam: the camera (its lens model and intrinsics). q: (..., 2) px, float64.
+
+    Returns:
+        (..., 2) float64 px: ``K (x / z, y / z)`` of each pixel's undistorted ray.
+    """
+    q = np.asarray(q, np.float64)
+    return np.asarray(_pinhole_jit(jnp.asarray(q), cam.intrinsics, lensmodel=cam.lensmodel))
+
+
+@functools.partial(jax.jit, static_argnames=("lensmodel",))
+def _ray_centroid_jit(q, w, intrinsics, *, lensmodel):
+    c = ray_centroid(q, w, intrinsics, lensmodel=lensmodel)
+    return _pinhole_jit(c, intrinsics, lensmodel=lensmodel)
+
+
+def mask_ray_centroid(cam: CameraModel, mask) -> np.ndarray:
+    """The pinhole pixel of the mean ray of a mask's pixels (``binjax.camera.ray_centroid``).
+
+    Args:
+        cam: the camera. mask: (H, W) bool, one object.
+
+    Returns:
+        (2,) float64 pinhole px. Rows are padded to a power of 2 with zero weights, so masks
+        of similar size share one compiled program.
+    """
+    yx = np.argwhere(mask)
+    n = max(256, 1 << int(np.ceil(np.log2(max(len(yx), 1)))))
+    q, w = np.zeros((n, 2)), np.zeros(n)
+    q[: len(yx)], w[: len(yx)] = yx[:, ::-1], 1.0
+    return np.asarray(
+        _ray_centroid_jit(jnp.asarray(q), jnp.asarray(w), cam.intrinsics, lensmodel=cam.lensmodel)
+    )
+
+
+def fundamental_matrix(cams) -> np.ndarray:
+    """F of two pinhole cameras (``rt_cam_ref`` in one frame): ``x_r^T F x_l = 0``."""
+    P0, P1 = (np.asarray(projection_matrix(c)) for c in cams)
+    C0 = np.linalg.svd(P0)[2][-1]
+    e1 = P1 @ C0
+    ex = np.array([[0, -e1[2], e1[1]], [e1[2], 0, -e1[0]], [-e1[1], e1[0], 0]])
+    return ex @ P1 @ np.linalg.pinv(P0)
+
+
+def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:
+    """Pair the objects of the left and right images (``ObjectMasks`` of ``object_masks``).
+
+    Args:
+        om_l, om_r: the two images' ObjectMasks. cams: (left, right) CameraModel.
+        F: (3, 3) ``fundamental_matrix(cams)``.
+
+    Returns:
+        list of (left label, right label), labels from 1 (``ObjectMasks.labels``): each left
+        blob takes the nearest unused right blob within 15 px of its epipolar line (pinhole
+        centroids) whose area is within a factor of 2; a left blob without one is left out.
+    """
+
+    cl = pinhole_pixels(cams[0], np.asarray(om_l.centroids)) if om_l.n else np.zeros((0, 2))
+    cr = pinhole_pixels(cams[1], np.asarray(om_r.centroids)) if om_r.n else np.zeros((0, 2))
+    pairs, used = [], set()
+    for i in range(om_l.n):
+        line = F @ np.array([*cl[i], 1.0])
+        d = np.abs(cr @ line[:2] + line[2]) / np.hypot(*line[:2])
+        ratio = np.asarray(om_r.areas, np.float64) / float(om_l.areas[i])
+        ok = (d < 15.0) & (ratio > 0.5) & (ratio < 2.0)
+        for j in np.argsort(d):
+            if ok[j] and j not in used:
+                pairs.append((i + 1, int(j) + 1))
+                used.add(int(j))
+                break
+    return pairs
+
+
+@functools.partial(jax.jit, static_argnames=("lensmodel",))
+def _normalised_jit(q, intrinsics, *, lensmodel):
+    v, _ = unproject(q, intrinsics, lensmodel=lensmodel)
+    return v / v[..., 2:3]
+
+
+def T_cam_ref(cam: CameraModel) -> np.ndarray:
+    """(4, 4) float64 ``T_cam_ref`` of a camera from its ``rt_cam_ref`` (host numpy, m)."""
+    rt = np.asarray(cam.rt_cam_ref, np.float64)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = cv2.Rodrigues(rt[:3])[0], rt[3:]
+    return T
+
+
+def _outline_rays(cam: CameraModel, mask):
+    """(centre (3,), directions (n, 3)) in the base frame of the rays through the mask's
+    outer outline (``cv2.findContours``, every boundary pixel centre, the largest outline),
+    the directions with camera z = 1. Rows padded to a power of 2 for the unprojection."""
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64)
+    n = max(64, 1 << int(np.ceil(np.log2(len(xy)))))
+    q = np.zeros((n, 2))
+    q[: len(xy)] = xy
+    m = np.asarray(_normalised_jit(jnp.asarray(q), cam.intrinsics, lensmodel=cam.lensmodel))
+    T = T_cam_ref(cam)
+    R = T[:3, :3].T
+    return -R @ T[:3, 3], m[: len(xy)] @ R.T
+
+
+def _polygon_centroid(x, y) -> np.ndarray:
+    """Area centroid of a closed polygon (shoelace)."""
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    c = x * y1 - x1 * y
+    A = 0.5 * np.sum(c)
+    if abs(A) < 1e-18:
+        return np.array([np.mean(x), np.mean(y)])
+    return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
+
+
+def plane_centroid_stereo(cams, masks, z0: float, *, iterations: int = 4) -> np.ndarray:
+    """binjax's position of a flat object's top face: the height Z (base frame) at which both
+    cameras' outlines, back-projected onto the horizontal plane z = Z, enclose regions with
+    the same centroid.
+
+    Each outline vertex's ray meets the plane at ``C + s u`` (``u`` the ray with camera z = 1,
+    distortion inverted by ``unproject``; ``s = (Z - C_z) / u_z``); the enclosed polygon's
+    area centroid on the plane is the top face's centroid whatever the camera's tilt and
+    distortion (an image centroid is biased by perspective: 0.3-0.6 px in the toed-in camera,
+    3-10 mm in Z at this rig's 130 px disparity). Z by secant steps on the two centroids' gap
+    along the baseline, from ``z0`` (e.g. the centroid stereo's). The objects' top faces are
+    assumed horizontal (flat on a level belt).
+
+    Returns:
+        (3,) float64 base-frame point (m): the mean of the two plane centroids at Z.
+    """
+    rays = [_outline_rays(c, m) for c, m in zip(cams, masks, strict=True)]
+    base = rays[1][0] - rays[0][0]
+    base = base / np.linalg.norm(base)
+
+    def centroids(Z):
+        out = []
+        for C, u in rays:
+            p = C + ((Z - C[2]) / u[:, 2])[:, None] * u
+            out.append(np.array([*_polygon_centroid(p[:, 0], p[:, 1]), Z]))
+        return out
+
+    def gap(Z):
+        a, b = centroids(Z)
+        return float((a - b)[:2] @ base[:2])
+
+    z_a, z_b = z0, z0 + 0.01
+    g_a, g_b = gap(z_a), gap(z_b)
+    for _ in range(iterations):
+        if g_b == g_a:
+            break
+        z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
+        g_a, g_b = g_b, gap(z_b)
+    a, b = centroids(z_b)
+    return 0.5 * (a + b)
+
+
+def yaw_on_plane(cam: CameraModel, c_px, theta, z_base) -> float:
+    """An image direction as a yaw on the horizontal plane.
+
+    Args:
+        cam: the camera. c_px: (2,) the (distorted) pixel the line passes through.
+        theta: the line's direction in the image (rad, from image x toward image y, as
+            ``hough_orientation``). z_base: the plane's height (m, reference frame).
+
+    Returns:
+        the line's yaw on the plane z = ``z_base`` (rad, atan2 of its reference-frame y and
+        x components; a line's yaw is defined modulo pi).
+    """
+    d = np.array([np.cos(theta), np.sin(theta)])
+    q = pinhole_pixels(cam, np.stack([c_px - 10.0 * d, c_px + 10.0 * d]))
+    K = np.asarray(cam.intrinsics)
+    v = np.stack([(q[:, 0] - K[2]) / K[0], (q[:, 1] - K[3]) / K[1], np.ones(2)], -1)
+    T_cam_base = T_cam_ref(cam)
+    R, t = T_cam_base[:3, :3].T, -T_cam_base[:3, :3].T @ T_cam_base[:3, 3]
+    rays = v @ R.T
+    s = (z_base - t[2]) / rays[:, 2]
+    p = t + s[:, None] * rays
+    return float(np.arctan2(*(p[1] - p[0])[[1, 0]]))
