@@ -9,7 +9,10 @@ interleaved repeats, medians):
 - segment: ``binjax.recycle.object_masks`` (occupancy, median filter, one threshold per
   frame, components merged across sub-frame bounds; numpy + OpenCV);
 - orient: ``hough_orientation`` of the object's mask;
-- position: ``centroid_stereo`` (jitted; the same centroid in both cameras' matrices);
+- position: ``centroid_stereo`` (jitted; the same centroid in both cameras' matrices), the
+  paper's step;
+- plane position: ``plane_centroid_stereo`` (binjax's: both outlines back-projected onto the
+  horizontal plane, Z by secant steps; numpy + OpenCV + a jitted unprojection);
 - texture: ``binjax.texture.glcm`` (16 levels, distance 1, 4 angles, the object's box) +
   ``glcm_features``, jitted;
 - decide: ``binjax.classify.decide`` of a fitted 2-class LDA on the 7 features.
@@ -21,6 +24,7 @@ against a scikit-image loop. Targets: the paper's 80 ms per sub-frame; binjax's 
 
 import argparse
 
+import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,9 +34,11 @@ from _common import table as fmt_table
 from binjax.camera import CameraModel
 from binjax.classify import decide, fit_lda
 from binjax.recycle import (
+    T_cam_ref,
     centroid_stereo,
     hough_orientation,
     object_masks,
+    plane_centroid_stereo,
     projection_matrix,
     reference_frames,
 )
@@ -84,6 +90,13 @@ def main():
     cams = [CameraModel("pinhole", [500.0, 500.0, 320.0, 240.0], (W, H), [0, 0, 0, -0.1 * k, 0, 0])
             for k in range(2)]  # fmt: skip
     PL, PR = projection_matrix(cams[0]), projection_matrix(cams[1])
+    # the same pair 1 m above a horizontal plane (base frame z up) for the plane position
+    T_base_cam0 = np.array([[0.0, -1, 0, 0], [-1, 0, 0, 0], [0, 0, -1, 1.0], [0, 0, 0, 1]])
+    base_cams = []
+    for cam in cams:
+        T = T_cam_ref(cam) @ np.linalg.inv(T_base_cam0)
+        rt = np.concatenate([cv2.Rodrigues(T[:3, :3])[0].ravel(), T[:3, 3]])
+        base_cams.append(CameraModel("pinhole", cam.intrinsics, (W, H), rt))
     c = jnp.asarray(om.centroids[0])
     stereo = jax.jit(centroid_stereo)
     tex = jax.jit(lambda im, m: glcm_features(glcm(im, distances=(1,), angles=ANGLES,
@@ -106,6 +119,7 @@ def main():
         "segment": lambda: object_masks(frame, ref),
         "orient": lambda: hough_orientation(mask),
         "position": lambda: stereo(PL, PR, c, c).block_until_ready(),
+        "plane position": lambda: plane_centroid_stereo(base_cams, (mask, mask), 0.0),
         "texture": lambda: jax.block_until_ready(tex(jnp.asarray(crop), jnp.asarray(cmask))),
         "decide": lambda: jax.block_until_ready(decide(lda, x7).label),
         "skimage texture": sk_one,
@@ -113,12 +127,13 @@ def main():
     for f in stages.values():  # warm
         f()
     t = {k: med(v) for k, v in interleaved(stages, args.repeats).items()}
-    ours = ("segment", "orient", "position", "texture", "decide")
+    ours = ("segment", "orient", "plane position", "texture", "decide")
     total = sum(t[k] for k in ours)
     rows = [[k, ms(t[k]), f"{100 * t[k] / total:.0f} %"] for k in ours]
     rows.append(["one frame, all stages", ms(total), "100 %"])
     print(f"per frame (median of {args.repeats}; paper 003: 80 ms per sub-frame; target 1 ms)")
     print(fmt_table(rows, ("stage", "median", "share")))
+    print(f"(the paper's centroid stereo in place of the plane position: {ms(t['position'])})")
     r = t["texture"] / t["skimage texture"]
     print(f"\ntexture, one object: binjax {ms(t['texture'])}, scikit-image"
           f" {ms(t['skimage texture'])} (time ratio binjax / scikit-image {r:.2f})")  # fmt: skip

@@ -24,7 +24,7 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 _SPREAD = {"test_notebooks"}
 # the slowest groups first, so no worker is left with one of them at the end
 _FIRST = ("test_notebooks", "hema-cobra", "hema-scara", "test_dualarm_experiment", "joint",
-          "capture-fixed800", "test_stereo_plane", "test_synth_calib",
+          "faibish", "capture-fixed800", "test_stereo_plane", "test_synth_calib",
           "test_hema_experiments")  # fmt: skip
 
 

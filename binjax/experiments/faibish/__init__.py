@@ -306,7 +306,14 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         f" truth; the hand-measured transform {rep['measured_t_error_mm']:.1f} mm,"
         f" {cfg.measured_error[1]} deg off.\n",
         table_md(cls_rows) + "\n",
-        f"Condensed NN keeps {clf['cnn_kept']} of {len(li)} learning objects. The ranking is as"
+        f"Condensed NN keeps {clf['cnn_kept']} of {len(li)} learning objects."
+        + (
+            " Fisher's within-class scatter was singular: fitted with shrinkage"
+            f" {clf['lda_shrinkage']}."
+            if clf["lda_shrinkage"] is not None
+            else ""
+        )
+        + " The ranking is as"
         " measured.\n",
         f"Decision (cost < {cfg.cost_threshold}): {fusion['probed']} of {len(ti)} objects"
         f" probed ({fusion['probe_pads_off']} with a pad off the object); paper window"
@@ -375,6 +382,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "calibration": rep,
         "classifiers": table,
         "learning_set_error": train_err,
+        "lda_shrinkage": clf["lda_shrinkage"],
         "fusion": fusion,
         "msr": msr_stats,
         "position": pos_rows,
@@ -385,6 +393,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             "learn": int(len(li)),
             "test": int(len(ti)),
             "duplicates": int(ol["duplicates"] + ot["duplicates"]),
+            "moment_orientation": int(ol["moment_orientation"] + ot["moment_orientation"]),
         },
         "wall_s": elapsed,
     }

@@ -38,7 +38,10 @@ def _standardiser(X):
 def fit_classifiers(cfg: Config, key, X, y) -> dict:
     """Every classifier fitted on the learning set (name -> predict(X) -> labels)."""
     z = _standardiser(X)
-    lda = fit_lda(X, y, shrinkage=None)
+    try:
+        lda, shrinkage = fit_lda(X, y, shrinkage=None), None
+    except InputError:  # singular within-class scatter: too few learning objects per class
+        lda, shrinkage = fit_lda(X, y, shrinkage=0.1), 0.1
     nn = fit_knn(z(X), y, k=1)
     cnn = fit_condensed_nn(z(X), y)
     per = fit_perceptron(z(X), y)
@@ -53,6 +56,7 @@ def fit_classifiers(cfg: Config, key, X, y) -> dict:
             "mlp": lambda Z: np.asarray(predict_mlp(mlp, z(Z))),
         },
         "cnn_kept": int(np.asarray(cnn.X).shape[0]),
+        "lda_shrinkage": shrinkage,
     }
 
 

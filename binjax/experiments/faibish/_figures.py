@@ -3,12 +3,9 @@
 import matplotlib
 import numpy as np
 
-from ...classify import (
-    ALPHA,
-)
-from ...synth import (
-    SORT_CLASSES,
-)
+from ...classify import ALPHA
+from ...recycle import difference_image
+from ...synth import SORT_CLASSES
 
 
 def _frame_figure(first):
@@ -39,8 +36,6 @@ def _frame_figure(first):
         ax[0].text(x + 5, y, str(k + 1), color="r", fontsize=8)
     ax[0].set_title(f"left image: {om.n} objects, occupied sub-frames yellow")
     ax[0].axis("off")
-    from ..recycle import difference_image
-
     d = difference_image(img, first["reference"])
     ax[1].hist(d.ravel(), bins=np.arange(257), log=True, color="0.4")
     lv = np.atleast_1d(np.asarray(om.level, np.float64)).ravel()

@@ -8,12 +8,14 @@ import numpy as np
 from tqdm import tqdm
 
 from ...camera import CameraModel
+from ...errors import InputError
 from ...recycle import (
     T_cam_ref,
     centroid_stereo,
     fundamental_matrix,
     hough_orientation,
     mask_ray_centroid,
+    moment_orientation,
     object_masks,
     pair_objects,
     plane_centroid_stereo,
@@ -76,7 +78,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     footprint = np.full((n, 2), np.nan)
     true_p, true_yaw = np.zeros((n, 3)), np.zeros(n)
     found = np.zeros(n, bool)
-    split_or_merged = 0
+    split_or_merged = n_moment = 0
     times = {"segment": [], "pair": [], "position": [], "orient": [], "features": []}
     n_sub = []
     keys = jax.random.split(k_img, len(frames))
@@ -118,7 +120,11 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             pair_masks = (om[0].labels == a, om[1].labels == b)
             pos["binjax"][i] = plane_centroid_stereo(cams, pair_masks, float(p_rc[2]))
             s1 = time.perf_counter()
-            theta = float(hough_orientation(ml))
+            try:
+                theta = float(hough_orientation(ml))
+            except InputError:  # no straight edge (a ragged or tiny blob): the moments' axis
+                theta = float(moment_orientation(ml))
+                n_moment += 1
             for m in ("binjax", "measured"):
                 yaw = yaw_on_plane(chains[m][0], cl, theta, pos["binjax"][i][2])
                 yaw_err[m][i] = _angle_diff(yaw, true_yaw[i])
@@ -147,6 +153,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         "true_yaw": true_yaw,
         "found": found,
         "duplicates": split_or_merged,
+        "moment_orientation": n_moment,
         "times": {k: np.asarray(v) for k, v in times.items()},
         "occupied_subframes": np.asarray(n_sub),
         "n_frames": len(frames),
