@@ -155,6 +155,50 @@ def test_masked_gaussian_equals_opencv(ksize, sigma):
         S.masked_gaussian(img, mask[:, :-1])
 
 
+def _blurred_scene(seed: int = 5) -> np.ndarray:
+    """A (48, 64) uint8 drawn scene (noise 4): many gray levels, a few singletons."""
+    return cv2.resize(drawn_scene(seed, noise=4.0), (64, 48), interpolation=cv2.INTER_AREA)
+
+
+def test_gaussian_blur_with_a_jax_sigma_is_gaussian_blur():
+    """A JAX sigma (concrete or traced) takes gaussian_taps: the Python-sigma blur (OpenCV's
+    taps) to 1e-12, OpenCV's blur too, and a gradient in sigma equal to finite differences."""
+    img = _blurred_scene()
+    f = jax.jit(lambda im, s: S.gaussian_blur(im, ksize=5, sigma=s))
+    for sigma in (0.6, 1.0, 1.7):
+        np.testing.assert_allclose(
+            np.asarray(S.gaussian_taps(jnp.float64(sigma), ksize=5)),
+            S.gaussian_kernel(5, sigma),
+            rtol=1e-15,
+        )
+        ref = np.asarray(S.gaussian_blur(img, ksize=5, sigma=sigma))
+        cv = cv2.GaussianBlur(img.astype(np.float64), (5, 5), sigma)
+        for got in (S.gaussian_blur(img, ksize=5, sigma=jnp.float64(sigma)), f(img, sigma)):
+            np.testing.assert_allclose(np.asarray(got), ref, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(np.asarray(got), cv, rtol=0, atol=1e-10)
+    # channels and float32 take the same path
+    rgb = np.stack([img, img[::-1], 255 - img], axis=-1)
+    got = S.gaussian_blur(rgb, ksize=5, sigma=jnp.float32(1.3), dtype=jnp.float32)
+    assert got.dtype == jnp.float32 and got.shape == rgb.shape
+    np.testing.assert_allclose(
+        np.asarray(got), np.asarray(S.gaussian_blur(rgb, ksize=5, sigma=1.3)), atol=1e-3
+    )
+    # differentiable in sigma
+    w = np.random.default_rng(6).normal(size=img.shape)
+
+    def loss(s):
+        return jnp.sum(w * S.gaussian_blur(img, ksize=5, sigma=s))
+
+    s0, h = 1.3, 1e-5
+    g = float(jax.grad(loss)(jnp.float64(s0)))
+    fd = (float(loss(jnp.float64(s0 + h))) - float(loss(jnp.float64(s0 - h)))) / (2 * h)
+    assert abs(g - fd) <= 1e-6 * abs(fd), (g, fd)
+    with pytest.raises(InputError, match="ksize"):
+        S.gaussian_taps(1.0, ksize=4)
+    with pytest.raises(InputError, match="sigma"):
+        S.gaussian_taps(0.0)
+
+
 def test_above_mean_mask_and_gray_levels():
     rng = np.random.default_rng(4)
     img = rng.integers(0, 256, (31, 47), dtype=np.uint8)
@@ -294,3 +338,34 @@ def test_soft_threshold_gradients_match_finite_differences():
     _fd_check(lambda x: S.soft_atot_level(x, temperature=0.5), img, idx)
     _fd_check(lambda x: S.soft_otsu_level(x, temperature=0.5), img, idx)
     _fd_check(lambda x: jnp.sum(S.soft_binarise(x, 90.0, temperature=5.0) ** 2), img, idx)
+
+
+def test_windowed_soft_atot_is_soft_atot():
+    """soft_atot_level_windowed equals soft_atot_level to rounding (value, and gradient in the
+    pixels and through a JAX-sigma blur), at binjax's default tau and away from it."""
+    img = _blurred_scene()
+    x = S.gaussian_blur(img, ksize=5, sigma=jnp.float64(1.3))
+    for tau in (0.05, 0.3, 1.0):
+        ours = S.soft_atot_level_windowed(x, temperature=tau)
+        ref = S.soft_atot_level(x, temperature=tau)
+        assert abs(float(ours) - float(ref)) <= 1e-11 * abs(float(ref)), (tau, ours, ref)
+        gx1 = jax.grad(lambda im, t=tau: S.soft_atot_level_windowed(im, temperature=t))(x)
+        gx2 = jax.grad(lambda im, t=tau: S.soft_atot_level(im, temperature=t))(x)
+        np.testing.assert_allclose(np.asarray(gx1), np.asarray(gx2), rtol=1e-9, atol=1e-15)
+
+        def through_blur(level, t=tau):
+            return jax.grad(lambda s: level(S.gaussian_blur(img, ksize=5, sigma=s), temperature=t))(
+                jnp.float64(1.3)
+            )
+
+        a, b = (
+            float(through_blur(S.soft_atot_level_windowed)),
+            float(through_blur(S.soft_atot_level)),
+        )
+        assert abs(a - b) <= 1e-9 * max(abs(b), 1e-12), (tau, a, b)
+    # uint8 input, off-scale windows near 0 and 255, jit
+    edge = np.array([[0, 1, 254, 255], [0, 128, 255, 3]], np.uint8)
+    got = jax.jit(S.soft_atot_level_windowed)(edge)
+    assert abs(float(got) - float(S.soft_atot_level(edge))) <= 1e-11 * abs(float(got))
+    with pytest.raises(InputError, match="temperature"):
+        S.soft_atot_level_windowed(x, temperature=0.0)

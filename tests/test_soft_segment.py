@@ -1,6 +1,7 @@
-"""The soft-segment experiment: its differentiable pieces against binjax.segment, the gradient
-against finite differences, the hardened rule at the paper's values against the paper's rule,
-and the QUICK run's claims and report."""
+"""The soft-segment experiment: the gradient against finite differences, the hardened rule at
+the paper's values against the paper's rule, and the QUICK run's claims and report. Its
+differentiable pieces are binjax.segment's (``gaussian_blur`` with a JAX sigma,
+``gaussian_taps``, ``soft_atot_level_windowed``), tested in tests/test_segment.py."""
 
 import json
 import math
@@ -11,15 +12,7 @@ import numpy as np
 import pytest
 
 from binjax.experiments import soft_segment as ss
-from binjax.segment import (
-    atot_threshold,
-    binarise,
-    gaussian_blur,
-    soft_atot_level,
-    to_gray_levels,
-)
-
-WINDOWED = ss.soft_atot_level_windowed
+from binjax.segment import atot_threshold, binarise, gaussian_blur, to_gray_levels
 
 
 def _toy_pair(h: int = 24, w: int = 32):
@@ -35,27 +28,6 @@ def _toy_pair(h: int = 24, w: int = 32):
         imgs.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
         truth.append(top)
     return np.stack(imgs), np.stack(truth)
-
-
-def test_blur_is_gaussian_blur():
-    img, _ = _toy_pair()
-    for sigma in (0.6, 1.0, 1.7):
-        ours = ss.blur(jnp.asarray(img[0]), jnp.float64(sigma), ksize=5)
-        ref = gaussian_blur(img[0], ksize=5, sigma=sigma)
-        np.testing.assert_allclose(np.asarray(ours), np.asarray(ref), rtol=0, atol=1e-12)
-
-
-def test_windowed_soft_atot_is_binjax_soft_atot():
-    img, _ = _toy_pair()
-    x = ss.blur(jnp.asarray(img[0]), jnp.float64(1.3))
-    for tau in (0.05,):  # binjax's default (the experiment's)
-        ours = ss.soft_atot_level_windowed(x, temperature=tau)
-        ref = soft_atot_level(x, temperature=tau)
-        assert abs(float(ours) - float(ref)) <= 1e-11 * abs(float(ref))
-        g1 = jax.grad(lambda s, t=tau: WINDOWED(ss.blur(img[0], s), temperature=t))
-        g2 = jax.grad(lambda s, t=tau: soft_atot_level(ss.blur(img[0], s), temperature=t))
-        a, b = float(g1(jnp.float64(1.3))), float(g2(jnp.float64(1.3)))
-        assert abs(a - b) <= 1e-9 * max(abs(b), 1e-12), (a, b)
 
 
 def test_gradient_matches_finite_differences():

@@ -3,9 +3,10 @@
 What: papers 000 / 001 segment the topmost block with one fixed rule: resize the pair to
 128 x 96, a 5 x 5 Gaussian (sigma 1 px), ``T = min`` (000; 001: max) of the two images'
 ATOT levels, object where ``gray > T``. binjax's smooth twins (``binjax.segment``:
-``soft_atot_level``, ``soft_binarise``) make that rule differentiable. Here three of its
-parameters are tuned by gradient on TRAINING bins; the tuned rule, hardened, is compared with
-the paper's fixed rule and with Otsu on HELD-OUT bins (other PRNG keys).
+``soft_atot_level``, ``soft_binarise``, ``gaussian_blur`` with a JAX sigma) make that rule
+differentiable. Here three of its parameters are tuned by gradient on TRAINING bins; the tuned
+rule, hardened, is compared with the paper's fixed rule and with Otsu on HELD-OUT bins (other
+PRNG keys).
 
 Tuned parameters (and why):
 
@@ -15,18 +16,19 @@ Tuned parameters (and why):
   what the experiment asks. Internally ``T = a (ATOT - m) + m + c`` with ``m`` the mean
   training ATOT (so ``a`` and ``c`` are not correlated); ``b = c + m (1 - a)`` is reported.
 - ``sigma`` (px): the Gaussian pre-filter's width, inside the paper's 5 x 5 support (the
-  kernel size fixed; ``sigma`` sets the taps' weights, ``gaussian_taps``). It enters both
-  the level (through the blurred image's histogram) and the pixels binarised.
+  kernel size fixed; ``sigma`` sets the taps' weights: ``binjax.segment.gaussian_blur``
+  given a JAX sigma, whose taps are ``gaussian_taps``). It enters both the level (through
+  the blurred image's histogram) and the pixels binarised.
 - Not tuned: the temperatures. ``soft_binarise``'s tau is annealed from ``tau_start`` to
   ``tau_end`` gray levels over the steps, an optimisation device only (the hardened rule has
   none); the soft histogram's tau is fixed at ``hist_temperature`` (0.05, binjax's default:
   the soft ATOT is then within about 0.01 gray level of the hard one).
 
-Loss: ``1 - soft IoU`` between ``soft_binarise(blur(img; sigma), T)`` and the true mask, per
-image (left and right), averaged over the training bins. Soft IoU = ``sum p y / (sum p +
-sum y - sum p y)``. Optimiser: Adam written in jnp (optax is not a dependency), ``steps``
-steps on ``theta = (a, c / 10, ln sigma)``, the gradient through the soft threshold, the
-soft ATOT level and the blur's taps.
+Loss: ``1 - soft IoU`` between ``soft_binarise(gaussian_blur(img; sigma), T)`` and the true
+mask, per image (left and right), averaged over the training bins. Soft IoU = ``sum p y /
+(sum p + sum y - sum p y)``. Optimiser: Adam written in jnp (optax is not a dependency),
+``steps`` steps on ``theta = (a, c / 10, ln sigma)``, the gradient through the soft
+threshold, the soft ATOT level and the blur's taps.
 
 Data: bins rendered by ``binjax.synth`` as the Hema experiments render them: the eye-in-hand
 70 mm rig (``rig("stereo70")``) looking down, camera 0 at a height uniform in
@@ -46,14 +48,15 @@ Readings:
 - The paper's rule: ``binjax.depth.preprocess`` with the ``"cobra"`` preset (resize,
   5 x 5 Gaussian sigma 1 px on every pixel, rounded to uint8), ``atot_threshold`` with
   ``combine``, ``binarise``. Otsu: ``otsu_threshold`` of the same images, same combine.
-  The tuned rule hardened: ``blur(small; sigma)`` (this module's), rounded to uint8 as the
-  paper's filter is, ``T = a * combine(atot_level(left), atot_level(right)) + b``,
-  ``binarise``. At ``(a, b, sigma) = (1, 0, 1)`` it is the paper's rule, mask for mask.
+  The tuned rule hardened: ``gaussian_blur(small; sigma)`` (sigma a JAX value, so
+  ``gaussian_taps``' taps), rounded to uint8 as the paper's filter is, ``T = a *
+  combine(atot_level(left), atot_level(right)) + b``, ``binarise``. At ``(a, b, sigma) =
+  (1, 0, 1)`` it is the paper's rule, mask for mask.
 - Scores: per bin, the mean of the two images' IoUs (0 when mask and truth are both empty);
   mean over held-out bins with a t interval (95 %); the paired difference tuned - paper with
   its t interval. Also the IoU of the largest 8-connected blob (``largest_blob``), the
   region the papers' pipeline goes on with.
-- Soft ATOT: ``soft_atot_level_windowed``, ``binjax.segment.soft_atot_level`` evaluated on
+- Soft ATOT: ``binjax.segment.soft_atot_level_windowed``, ``soft_atot_level`` evaluated on
   a window of levels about each pixel (the dropped terms are below ``exp(-36)``; equal to
   it to rounding), with 256 / (2 K + 1) times fewer terms (51x at tau 0.05).
 """
@@ -77,9 +80,11 @@ from ..segment import (
     atot_threshold,
     binarise,
     combine_levels,
+    gaussian_blur,
     largest_blob,
     otsu_threshold,
     resize_area,
+    soft_atot_level_windowed,
     soft_binarise,
     to_gray_levels,
 )
@@ -91,7 +96,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 NAME = "soft-segment"
-LEVELS = 256
 B_SCALE = 10.0  # theta[1] = c / B_SCALE: Adam's steps of about lr in every coordinate
 METHODS = ("paper", "otsu", "tuned", "tuned_ab")
 METHOD_TEXT = {
@@ -177,69 +181,7 @@ def check_config(cfg: Config) -> None:
         raise InputError(f"the render ({W} x {H}) must be a multiple of size {cfg.size}")
 
 
-# ------------------------------------------------------------------ differentiable pieces
-def gaussian_taps(sigma, *, ksize: int = 5):
-    """1-D Gaussian taps whose weights depend on a (traceable) ``sigma`` (px): the formula of
-    ``binjax.segment.gaussian_kernel`` in jnp.
-
-    Returns:
-        (ksize,) float64 summing to 1. jit / grad in sigma.
-    """
-    x = jnp.arange(ksize, dtype=jnp.float64) - (ksize - 1) * 0.5
-    taps = jnp.exp((-0.5 / (sigma * sigma)) * x * x)
-    return taps * (1.0 / jnp.sum(taps))
-
-
-def blur(img, sigma, *, ksize: int = 5):
-    """Separable Gaussian blur with a traceable ``sigma`` (px) and fixed ``ksize``: rows then
-    columns, ``BORDER_REFLECT_101``, as ``binjax.segment.gaussian_blur`` (which takes a
-    Python sigma only).
-
-    Args:
-        img: (H, W) gray image, any real dtype; H, W > ksize // 2.
-        sigma: () px, > 0.
-
-    Returns:
-        (H, W) float64. jit / vmap / grad in sigma and in the pixels.
-    """
-    taps = gaussian_taps(sigma, ksize=ksize)
-    r = ksize // 2
-    pad = jnp.pad(jnp.asarray(img).astype(jnp.float64), ((r, r), (r, r)), mode="reflect")
-    rows = jax.vmap(lambda row: jnp.convolve(row, taps, mode="valid"))(pad)
-    return jax.vmap(lambda col: jnp.convolve(col, taps, mode="valid"), in_axes=1, out_axes=1)(rows)
-
-
-def _window(temperature: float) -> int:
-    # levels beyond +-K of round(x) get less than sigmoid(-K / tau) <= exp(-36) of a pixel
-    return max(1, math.ceil(36.0 * float(temperature)))
-
-
-def soft_atot_level_windowed(img, *, temperature: float = 0.05):
-    """``binjax.segment.soft_atot_level`` with each pixel's soft count spread only over the
-    levels within ``K = ceil(36 tau)`` of its rounded value (the rest are below
-    ``exp(-36)`` of a count): the same function to float64 rounding, O(H W K) not
-    O(H W 256).
-
-    Args:
-        img: (H, W) gray values (float, 0..255 scale).
-        temperature: tau in gray levels, in (0, 1] (static).
-
-    Returns:
-        () float64 gray level. jit / vmap / grad.
-    """
-    tau = float(temperature)
-    k = _window(tau)
-    x = jnp.asarray(img, jnp.float64).reshape(-1, 1)
-    g = jnp.round(jax.lax.stop_gradient(x)) + jnp.arange(-k, k + 1, dtype=jnp.float64)
-    w = jax.nn.sigmoid((x - g + 0.5) / tau) - jax.nn.sigmoid((x - g - 0.5) / tau)
-    idx = g.astype(jnp.int32)
-    idx = jnp.where((idx >= 0) & (idx < LEVELS), idx, LEVELS)  # off the scale: dropped
-    c = jnp.zeros(LEVELS + 1, jnp.float64).at[idx.reshape(-1)].add(w.reshape(-1))[:LEVELS]
-    levels = jnp.arange(LEVELS, dtype=jnp.float64)
-    # soft log(max(c, 1)), binjax.segment's: log(1 + tau softplus((c - 1) / tau))
-    return jnp.sum(levels * jnp.log1p(tau * jax.nn.softplus((c - 1.0) / tau))) / LEVELS
-
-
+# ------------------------------------------------------------------ the soft rule
 def params_from_theta(theta, m: float) -> tuple:
     """Internal ``theta = (a, c / 10, ln sigma)`` -> ``(a, b, sigma)`` of ``T = a ATOT + b``
     (``b = c + m (1 - a)``, ``m`` the centring level, gray levels)."""
@@ -254,7 +196,8 @@ def theta_from_params(a: float, b: float, sigma: float, m: float) -> jnp.ndarray
 
 
 def soft_pair(params, pair, *, combine: str, ksize: int, tau, hist_temperature: float):
-    """Soft masks of one pair: ``soft_binarise(blur(img; sigma), a * combine(soft ATOT) + b)``.
+    """Soft masks of one pair: ``soft_binarise(gaussian_blur(img; sigma), a * combine(soft
+    ATOT) + b)``, the soft ATOT ``soft_atot_level_windowed``.
 
     Args:
         params: (a, b, sigma): dimensionless, gray levels, px.
@@ -265,7 +208,8 @@ def soft_pair(params, pair, *, combine: str, ksize: int, tau, hist_temperature: 
         (2, H, W) float64 in (0, 1). jit / vmap / grad.
     """
     a, b, sigma = params
-    bl = jax.vmap(lambda im: blur(im, sigma, ksize=ksize))(pair)
+    sigma = jnp.asarray(sigma, jnp.float64)  # a JAX value: gaussian_taps, differentiable
+    bl = jax.vmap(lambda im: gaussian_blur(im, ksize=ksize, sigma=sigma))(pair)
     lv = jax.vmap(lambda im: soft_atot_level_windowed(im, temperature=hist_temperature))(bl)
     T = a * combine_levels(lv[0], lv[1], combine=combine) + b
     # sigmoid((img - T) / tau) with a traced tau: soft_binarise's temperature is a Python
@@ -307,7 +251,7 @@ _soft_loss = jax.jit(soft_loss, static_argnames=_STATIC)
 # ------------------------------------------------------------------ hard paths
 @functools.partial(jax.jit, static_argnames=("combine", "ksize"))
 def hard_pair(params, pair, *, combine: str, ksize: int):
-    """The tuned rule hardened on one pair: ``blur(img; sigma)`` rounded to uint8 gray
+    """The tuned rule hardened on one pair: ``gaussian_blur(img; sigma)`` rounded to uint8 gray
     levels (as the paper's filter), ``T = a * combine(atot_level(left), atot_level(right)) +
     b``, ``img > T``.
 
@@ -318,7 +262,8 @@ def hard_pair(params, pair, *, combine: str, ksize: int):
         (masks (2, H, W) bool, processed (2, H, W) uint8, T () float64 gray level). jit.
     """
     a, b, sigma = params
-    proc = jax.vmap(lambda im: to_gray_levels(blur(im, sigma, ksize=ksize)))(pair)
+    sigma = jnp.asarray(sigma, jnp.float64)  # a JAX value: gaussian_taps, as soft_pair
+    proc = jax.vmap(lambda im: to_gray_levels(gaussian_blur(im, ksize=ksize, sigma=sigma)))(pair)
     T = a * combine_levels(atot_level(proc[0]), atot_level(proc[1]), combine=combine) + b
     return jax.vmap(lambda im: binarise(im, T))(proc), proc, T
 

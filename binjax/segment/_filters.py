@@ -1,5 +1,12 @@
 """Pre-processing of papers 000 / 001: resize (640 x 480 -> 128 x 96), the Gaussian blur and the
-masked Gaussian."""
+masked Gaussian.
+
+The Gaussian's taps come two ways: ``gaussian_kernel`` (numpy, a Python sigma, OpenCV's
+``getGaussianKernel``) and ``gaussian_taps`` (the same formula in jnp, sigma a JAX value:
+jit / grad in sigma). ``gaussian_blur`` takes either sigma: a Python number gives OpenCV's
+blur with ``gaussian_kernel``'s taps, a JAX array (traced or not) ``gaussian_taps``' (equal
+to about 1e-16), so a blur's width can be fitted by gradient.
+"""
 
 import jax
 import jax.numpy as jnp
@@ -72,6 +79,29 @@ def gaussian_kernel(ksize: int, sigma: float) -> np.ndarray:
     return taps * (1.0 / taps.sum())
 
 
+def gaussian_taps(sigma: Float[ArrayLike, ""], *, ksize: int = 5) -> Float[Array, " ksize"]:
+    """1-D Gaussian taps whose weights depend on a JAX ``sigma``: ``gaussian_kernel``'s
+    formula (``exp(-x^2 / (2 sigma^2))`` at ``x = -(ksize - 1) / 2 .. (ksize - 1) / 2`` px,
+    normalised to sum 1) in jnp, so ``sigma`` may be traced.
+
+    Args:
+        sigma: () standard deviation (px), > 0 (not checked when traced). Python numbers are
+            accepted (and checked); ``gaussian_kernel`` is OpenCV's taps for those.
+        ksize: odd kernel size (px), static.
+
+    Returns:
+        (ksize,) float64 summing to 1 (equal to ``gaussian_kernel(ksize, sigma)`` to about
+        1e-16). jit / vmap / grad in sigma.
+    """
+    if ksize < 1 or ksize % 2 == 0:
+        raise InputError(f"Gaussian filter: ksize must be odd and positive, got ksize={ksize}")
+    if isinstance(sigma, int | float) and not sigma > 0:
+        raise InputError(f"Gaussian filter: sigma must be > 0 px, got sigma={sigma}")
+    x = jnp.arange(ksize, dtype=jnp.float64) - (ksize - 1) * 0.5
+    taps = jnp.exp((-0.5 / (sigma * sigma)) * x * x)
+    return taps * (1.0 / jnp.sum(taps))
+
+
 _BORDERS = {"reflect101": "reflect", "replicate": "edge"}  # OpenCV's name -> jnp.pad's
 
 
@@ -79,31 +109,39 @@ def gaussian_blur(
     img: Real[ArrayLike, "H W *C"],
     *,
     ksize: int = 5,
-    sigma: float = 1.0,
+    sigma: float | Float[ArrayLike, ""] = 1.0,
     border: str = "reflect101",
     dtype=jnp.float64,
 ) -> Float[Array, "H W *C"]:
     """Separable Gaussian blur, as ``cv2.GaussianBlur(img.astype(np.float64), (ksize, ksize),
     sigma)`` (rows filtered, then columns): binjax's one plain Gaussian blur (the synthetic
-    sensor blurs with it too).
+    sensor blurs with it too, the soft-segment experiment fits its sigma by gradient).
 
     Args:
         img: (H, W) or (H, W, C) image, any real dtype (each channel blurred on its own);
             H, W >= ksize // 2 + 1 for ``reflect101``.
-        ksize: odd kernel size (px); the taps are ``gaussian_kernel(ksize, sigma)``.
-        sigma: standard deviation (px), > 0.
+        ksize: odd kernel size (px), static; the support stays ``ksize`` for any sigma.
+        sigma: standard deviation (px), > 0. A Python (or NumPy) number: the taps are
+            ``gaussian_kernel(ksize, sigma)``, OpenCV's. A () JAX array, traced or not (e.g.
+            a parameter under ``jax.grad``): the taps are ``gaussian_taps(sigma,
+            ksize=ksize)`` (the same formula in jnp; equal to about 1e-16), and the blur is
+            differentiable in sigma.
         border: ``"reflect101"`` (OpenCV's default ``BORDER_REFLECT_101``) or
             ``"replicate"`` (``BORDER_REPLICATE``: the edge pixels repeated).
         dtype: the dtype computed in and returned: float64 (default) or float32.
 
     Returns:
-        (H, W[, C]) in ``dtype``. jit / vmap.
+        (H, W[, C]) in ``dtype``. jit / vmap; grad in the pixels, and in sigma where sigma
+        is a JAX array.
     """
     if border not in _BORDERS:
         raise InputError(
             f"Gaussian filter: border must be one of {sorted(_BORDERS)}, got {border!r}"
         )
-    taps = jnp.asarray(gaussian_kernel(ksize, sigma), dtype)
+    if isinstance(sigma, jax.Array):  # a JAX value, tracers included: gaussian_taps
+        taps = gaussian_taps(sigma, ksize=ksize).astype(dtype)
+    else:
+        taps = jnp.asarray(gaussian_kernel(ksize, sigma), dtype)
     r = ksize // 2
     h, w = img.shape[:2]
     if border == "reflect101" and (r >= h or r >= w):

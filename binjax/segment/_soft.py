@@ -3,8 +3,11 @@
 For joint fitting (e.g. the threshold and the MLP together): every function here is smooth in
 the pixel values and in its inputs for a temperature > 0; at temperature -> 0 each converges
 to its exact counterpart in ``_threshold`` (tests/test_segment.py checks the limit as a rate).
-Float64 throughout.
+``soft_atot_level_windowed`` is ``soft_atot_level`` evaluated on a window of levels about each
+pixel (equal to rounding, far fewer terms: for fitting loops). Float64 throughout.
 """
+
+import math
 
 import jax
 import jax.numpy as jnp
@@ -66,6 +69,42 @@ def soft_atot_level(img: Real[ArrayLike, "H W"], *, temperature: float = 0.05) -
     c = soft_histogram(img, temperature=temperature)
     g = jnp.arange(LEVELS, dtype=jnp.float64)
     return jnp.sum(g * _soft_log_count(c, temperature)) / LEVELS
+
+
+def _window(temperature: float) -> int:
+    # levels beyond +-K of round(x) get less than sigmoid(-K / tau) <= exp(-36) of a pixel
+    return max(1, math.ceil(36.0 * float(temperature)))
+
+
+def soft_atot_level_windowed(
+    img: Real[ArrayLike, "H W"], *, temperature: float = 0.05
+) -> Float[Array, ""]:
+    """``soft_atot_level`` with each pixel's soft count spread only over the ``2 K + 1``
+    levels within ``K = max(1, ceil(36 tau))`` of its rounded value: the levels dropped get
+    less than ``sigmoid(-K / tau) <= exp(-36)`` of a count each, so this is the same function
+    (value and gradient) to float64 rounding, with ``256 / (2 K + 1)`` times fewer terms
+    (O(H W K), not O(H W 256): 51x at tau 0.05, the default).
+
+    Args:
+        img: (H, W) gray values (float, 0..255 scale; uint8 is converted).
+        temperature: tau in gray levels, > 0; a Python number (static: it sets K). Below
+            about 3.5 the window is narrower than the 256 levels.
+
+    Returns:
+        () float64 gray level. jit / vmap / grad in the pixels (the window's position,
+        ``round(x)``, carries no gradient; the weights do).
+    """
+    _check_temperature(temperature)
+    tau = float(temperature)
+    k = _window(tau)
+    x = jnp.asarray(img, jnp.float64).reshape(-1, 1)
+    g = jnp.round(jax.lax.stop_gradient(x)) + jnp.arange(-k, k + 1, dtype=jnp.float64)
+    w = jax.nn.sigmoid((x - g + 0.5) / tau) - jax.nn.sigmoid((x - g - 0.5) / tau)
+    idx = g.astype(jnp.int32)
+    idx = jnp.where((idx >= 0) & (idx < LEVELS), idx, LEVELS)  # off the scale: dropped
+    c = jnp.zeros(LEVELS + 1, jnp.float64).at[idx.reshape(-1)].add(w.reshape(-1))[:LEVELS]
+    levels = jnp.arange(LEVELS, dtype=jnp.float64)
+    return jnp.sum(levels * _soft_log_count(c, tau)) / LEVELS
 
 
 def soft_atot_threshold(
