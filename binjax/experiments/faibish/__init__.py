@@ -65,7 +65,9 @@ from ...classify import (
     REJECT,
     choose_cells,
     decide,
+    fit_lda,
     fuse,
+    predict_lda,
     transform_lda,
 )
 from ...synth import (
@@ -86,6 +88,24 @@ from ._config import Config as Config
 from ._config import check_config as check_config
 from ._figures import _figure, _frame_figure
 from ._observe import observe as observe
+
+
+def _line(cfg: Config, sort: dict, cells, paper_t) -> dict:
+    """The sorting line: every object fused PAPER that at least one cell can hold is picked
+    (``arm_cycle_s`` each), every probed object costs ``probe_s``; the arm is the bottleneck."""
+    fused, us = sort["fused"], sort["us"]
+    picked = (fused == PAPER) & (cells > 0)
+    arm_s = cfg.arm_cycle_s * picked.sum() + cfg.probe_s * us.sum()
+    return {
+        "picked": int(picked.sum()),
+        "purity": float(np.mean(paper_t[picked])) if picked.any() else np.nan,
+        "picks_per_minute": float(60.0 * picked.sum() / arm_s) if arm_s > 0 else np.nan,
+        "picks_per_minute_without_probing": 60.0 / cfg.arm_cycle_s,
+        "paper_recovered": float(np.sum(picked & paper_t) / max(paper_t.sum(), 1)),
+        "too_small_for_a_cell": int(np.sum((fused == PAPER) & (cells == 0))),
+        "cells": {str(k): int(np.sum(cells[fused == PAPER] == k)) for k in (0, 1, 2, 4)},
+        "unknown_picked": int(np.sum(picked & (np.asarray(sort["dec"].label) < 0))),
+    }
 
 
 def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
@@ -117,41 +137,51 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
     preds = {name: clf["predict"][name](Xt) for name in CLASSIFIERS}
     table = {name: rates(p, yt) for name, p in preds.items()}
     train_err = {name: float(np.mean(clf["predict"][name](Xl) != yl)) for name in CLASSIFIERS}
-    # the decision and the probe
-    lda = clf["models"]["fisher"]
-    t0 = time.perf_counter()
-    dec = decide(lda, Xt, threshold=cfg.cost_threshold)
-    jax.block_until_ready(dec.label)
-    t_decide = (time.perf_counter() - t0) / max(len(ti), 1)
-    behaviour = np.asarray(dec.behaviour)
+    # binjax's row: the same Fisher discriminant with the objects' mean colour (CIE Lab) added
+    Cl, Ct = ol["colour"][li], ot["colour"][ti]
+    lda_bj = fit_lda(np.concatenate([Xl, Cl], 1), yl, shrinkage=clf["lda_shrinkage"])
+    table["binjax_fisher_colour"] = rates(
+        np.asarray(predict_lda(lda_bj, np.concatenate([Xt, Ct], 1))), yt
+    )
+    train_err["binjax_fisher_colour"] = float(
+        np.mean(np.asarray(predict_lda(lda_bj, np.concatenate([Xl, Cl], 1))) != yl)
+    )
+    # the decision, the probe and the fusion, for the paper's model and binjax's
     probe_l = probe_objects(cfg, k_pr_l, learn, ol, li)
     window = fit_delay_window(probe_l["msr"][li], learn.paper[li])
-    probed = ti[behaviour == ALPHA]
-    probe_t = probe_objects(cfg, k_pr_t, test, ot, probed)
-    delays = np.where(behaviour == ALPHA, probe_t["msr"][ti], np.nan)
-    fused = np.asarray(
-        fuse(
-            dec.label,
-            dec.behaviour,
-            delays,
-            paper_labels=PAPER_LABELS,
-            delay_window=window,
-            known_labels=lda.classes,
-        )
-    )
     paper_t = np.isin(yt, PAPER_LABELS)
-    us = behaviour == ALPHA
-    us_ok = (fused[us] == PAPER) == paper_t[us]
-    fusion = {
-        "paper_correct_rate_fused": float(np.mean(fused[paper_t] == PAPER)),
-        "nonpaper_taken_fused": int(np.sum(fused[~paper_t] == PAPER)),
-        "nonpaper_taken_rate_fused": float(np.mean(fused[~paper_t] == PAPER)),
-        "rejected": int(np.sum(fused == REJECT)),
-        "probed": int(us.sum()),
-        "probe_pads_off": int(np.sum(~probe_t["on"][probed])),
-        "ultrasonic_correct_rate": float(np.mean(us_ok)) if us.any() else np.nan,
-        "window_ns": list(window),
-    }
+    lda = clf["models"]["fisher"]
+    sorts = {}
+    for name, model, X in (("paper", lda, Xt), ("binjax", lda_bj, np.concatenate([Xt, Ct], 1))):
+        t0 = time.perf_counter()
+        dec = decide(model, X, threshold=cfg.cost_threshold)
+        jax.block_until_ready(dec.label)
+        t_dec = (time.perf_counter() - t0) / max(len(ti), 1)
+        behaviour = np.asarray(dec.behaviour)
+        probed = ti[behaviour == ALPHA]
+        probe_t = probe_objects(cfg, jax.random.fold_in(k_pr_t, len(sorts)), test, ot, probed)
+        delays = np.where(behaviour == ALPHA, probe_t["msr"][ti], np.nan)
+        fused = np.asarray(fuse(dec.label, dec.behaviour, delays, paper_labels=PAPER_LABELS,
+                                delay_window=window, known_labels=model.classes))  # fmt: skip
+        us = behaviour == ALPHA
+        us_ok = (fused[us] == PAPER) == paper_t[us]
+        sorts[name] = {
+            "dec": dec, "behaviour": behaviour, "fused": fused, "probe": probe_t,
+            "us": us, "t_decide": t_dec,
+            "fusion": {
+                "paper_correct_rate_fused": float(np.mean(fused[paper_t] == PAPER)),
+                "nonpaper_taken_fused": int(np.sum(fused[~paper_t] == PAPER)),
+                "nonpaper_taken_rate_fused": float(np.mean(fused[~paper_t] == PAPER)),
+                "rejected": int(np.sum(fused == REJECT)),
+                "probed": int(us.sum()),
+                "probe_pads_off": int(np.sum(~probe_t["on"][probed])),
+                "ultrasonic_correct_rate": float(np.mean(us_ok)) if us.any() else np.nan,
+                "window_ns": list(window),
+            },
+        }  # fmt: skip
+    dec, behaviour, fused = (sorts["paper"][k] for k in ("dec", "behaviour", "fused"))
+    probe_t, us, t_decide = (sorts["paper"][k] for k in ("probe", "us", "t_decide"))
+    fusion = sorts["paper"]["fusion"]
     # MSR against the plain mean where impulse outliers put the mean >= 10 ns off
     both = [(p["msr"], p["mean"], p["true"]) for p in (probe_l, probe_t)]
     msr, mean, true = (np.concatenate(z) for z in zip(*both, strict=True))
@@ -174,10 +204,12 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
     est = {
         "paper centroids, calibrated chain, belt predicted": ot["positions"]["paper"]
         + cfg.latency_s * v_belt,
-        "binjax (ray centroids), calibrated chain, belt predicted": ot["positions"]["binjax"]
+        "binjax plane-centroid stereo, calibrated chain, belt predicted": ot["positions"]["binjax"]
         + cfg.latency_s * v_belt,
         "paper centroids, measured transform, no belt prediction": ot["positions"]["measured"],
-        "ray centroids, TRUE chain, belt predicted (diagnosis)": ot["positions"]["truth"]
+        "binjax plane-centroid stereo, TRUE chain, belt predicted (diagnosis)": ot["positions"][
+            "truth"
+        ]
         + cfg.latency_s * v_belt,
     }
     pos_rows, pos_err = [], {}
@@ -204,18 +236,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             for f in ot["footprint_mm"][ti]
         ]
     )
-    picked = (fused == PAPER) & (cells > 0)
-    arm_s = cfg.arm_cycle_s * picked.sum() + cfg.probe_s * us.sum()
-    line = {
-        "picked": int(picked.sum()),
-        "purity": float(np.mean(paper_t[picked])) if picked.any() else np.nan,
-        "picks_per_minute": float(60.0 * picked.sum() / arm_s) if arm_s > 0 else np.nan,
-        "picks_per_minute_without_probing": 60.0 / cfg.arm_cycle_s,
-        "paper_recovered": float(np.sum(picked & paper_t) / max(paper_t.sum(), 1)),
-        "too_small_for_a_cell": int(np.sum((fused == PAPER) & (cells == 0))),
-        "cells": {str(k): int(np.sum(cells[fused == PAPER] == k)) for k in (0, 1, 2, 4)},
-        "unknown_picked": int(np.sum(picked & (np.asarray(dec.label) < 0))),
-    }
+    line = _line(cfg, sorts["paper"], cells, paper_t)
+    line_bj = _line(cfg, sorts["binjax"], cells, paper_t)
     # timing per frame and per occupied sub-frame (warm: the first frame dropped)
     tm = ot["times"]
     per_frame = sum(tm[k] for k in tm)[1:] + t_decide * cfg.per_frame
@@ -253,7 +275,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         ),
         "ablation_paper_scale": abl["|e| median (mm)"] >= 3 * bj_rows["|e| median (mm)"],
         "msr": msr_stats["windows_mean_10ns_off"] > 0 and msr_stats["msr_abs_error_ns_p90"] <= 2.0,
-        "no_unknown_picked": line["unknown_picked"] == 0,
+        "no_unknown_picked": line["unknown_picked"] == 0 and line_bj["unknown_picked"] == 0,
     }
     text = {
         "tsai_f_within_1pct": "Tsai's two steps (one view per camera) recover f within 1 %",
@@ -279,7 +301,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             "5-class accuracy": f"{100 * table[k]['accuracy']:.1f} %",
             "learning-set error": f"{100 * train_err[k]:.1f} %",
         }
-        for k in CLASSIFIERS
+        for k in (*CLASSIFIERS, "binjax_fisher_colour")
     ]
     cls_rows.append(
         {
@@ -290,6 +312,24 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             "learning-set error": "-",
         }
     )
+    sort_rows = [
+        {
+            "pipeline": label,
+            "probed": sorts[k]["fusion"]["probed"],
+            "paper taken as paper": f"{100 * sorts[k]['fusion']['paper_correct_rate_fused']:.1f} %",
+            "non-paper taken": sorts[k]["fusion"]["nonpaper_taken_fused"],
+            "rejected": sorts[k]["fusion"]["rejected"],
+            "probe decisions right": f"{100 * sorts[k]['fusion']['ultrasonic_correct_rate']:.1f} %",
+            "picked": ln["picked"],
+            "purity": f"{100 * ln['purity']:.1f} %",
+            "picks/min": f"{ln['picks_per_minute']:.1f}",
+            "paper recovered": f"{100 * ln['paper_recovered']:.1f} %",
+        }
+        for k, label, ln in (
+            ("paper", "paper's (Fisher, 11 features)", line),
+            ("binjax", "binjax (Fisher + colour)", line_bj),
+        )
+    ]
     md = [
         "## faibish: paper recycling on a conveyor (paper 003)\n",
         f"Learning set {len(li)} of {cfg.n_learn} objects found, held-out {len(ti)} of"
@@ -315,13 +355,17 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         )
         + " The ranking is as"
         " measured.\n",
-        f"Decision (cost < {cfg.cost_threshold}): {fusion['probed']} of {len(ti)} objects"
-        f" probed ({fusion['probe_pads_off']} with a pad off the object); paper window"
-        f" {window[0]:.0f}-{window[1]:.0f} ns fitted on the learning set. Fused:"
-        f" {100 * fusion['paper_correct_rate_fused']:.1f} % of paper taken as paper (paper: 90 %),"
-        f" {fusion['nonpaper_taken_fused']} non-paper taken (paper: none),"
-        f" {fusion['rejected']} rejected; the ultrasonic decisions right on"
-        f" {100 * fusion['ultrasonic_correct_rate']:.1f} % of the probed.\n",
+        "The first five rows are the paper's method (its 11 features); the sixth is binjax's:"
+        " the same discriminant with the object's mean colour (CIE Lab, 3 features) added: the"
+        " paper's cameras are colour, and mean brightness is not among its texture features.\n",
+        f"Decision (cost < {cfg.cost_threshold}) and fusion (paper window"
+        f" {window[0]:.0f}-{window[1]:.0f} ns, fitted on the learning set's probe readings), and"
+        f" the line ({cfg.arm_cycle_s} s a pick, {cfg.probe_s} s a probing; the arm the"
+        " bottleneck):\n",
+        table_md(sort_rows) + "\n",
+        "Paper: 90 % of paper taken with the ultrasonic test, no non-paper taken. Anchors:"
+        " ZenRobotics Heavy Picker 33-38 picks/min per arm at up to 98 % purity; AMP Cortex"
+        " 60-80 picks/min.\n",
         f"MSR filter on the {msr_stats['windows_mean_10ns_off']} of"
         f" {msr_stats['windows_probed']} probe windows whose plain mean is >= 10 ns off: error"
         f" median {msr_stats['msr_abs_error_ns_median']:.2f} ns, 90th percentile"
@@ -337,11 +381,6 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         f"{'met' if timing['subframe_time_ms'] <= 1 else 'NOT met'}); shares "
         + ", ".join(f"{k} {100 * v:.0f} %" for k, v in timing["share"].items())
         + ".\n",
-        f"The line: {line['picked']} picked, purity {100 * line['purity']:.1f} %,"
-        f" {line['picks_per_minute']:.1f} picks/min with probing ({cfg.arm_cycle_s} s a pick,"
-        f" {cfg.probe_s} s a probing; {line['picks_per_minute_without_probing']:.0f}/min without),"
-        f" {100 * line['paper_recovered']:.1f} % of the paper recovered. Anchors: ZenRobotics"
-        " Heavy Picker 33-38 picks/min per arm at up to 98 % purity; AMP Cortex 60-80 picks/min.\n",
         f"Wall time {elapsed:.1f} s.\n",
         "Claims:\n\n" + "\n".join(f"- {text[k]}: {verdict[v]}" for k, v in hold.items()) + "\n",
     ]
@@ -372,6 +411,20 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "subframe_time_ms": metric(timing["subframe_time_ms"], "ms", PAPER_SUBFRAME_MS),
         "purity": metric(line["purity"], "rate", 0.98),
         "picks_per_minute": metric(line["picks_per_minute"], "picks/min", 60.0),
+        "purity_binjax": metric(line_bj["purity"], "rate", 0.98),
+        "picks_per_minute_binjax": metric(line_bj["picks_per_minute"], "picks/min", 60.0),
+        "paper_missed_rate_binjax": metric(
+            table["binjax_fisher_colour"]["paper_missed_rate"], "rate", 0.08
+        ),
+        "nonpaper_as_paper_rate_binjax": metric(
+            table["binjax_fisher_colour"]["nonpaper_as_paper_rate"], "rate", 0.02
+        ),
+        "paper_correct_rate_fused_binjax": metric(
+            sorts["binjax"]["fusion"]["paper_correct_rate_fused"], "rate", 0.90
+        ),
+        "nonpaper_taken_fused_binjax": metric(
+            sorts["binjax"]["fusion"]["nonpaper_taken_fused"], "objects", 0
+        ),
         "msr_abs_error_ns_median": metric(msr_stats["msr_abs_error_ns_median"], "ns"),
         "tsai_f_rel_error_max": metric(max(rep["tsai_f_rel_error"]), "relative"),
     }
@@ -389,6 +442,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "orientation_deg_median": {m: float(np.median(v)) for m, v in yaw.items()},
         "timing": timing,
         "line": line,
+        "line_binjax": line_bj,
+        "fusion_binjax": sorts["binjax"]["fusion"],
         "found": {
             "learn": int(len(li)),
             "test": int(len(ti)),

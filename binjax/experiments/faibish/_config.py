@@ -13,6 +13,7 @@ CLASSIFIER_TEXT = {
     "cnn": "condensed NN (Hart)",
     "perceptron": "perceptron",
     "mlp": "MLP (Fig. 8's non-linear boundary)",
+    "binjax_fisher_colour": "binjax: Fisher + mean Lab colour",
 }
 PAPER_RATES = {
     "paper_missed_rate": 0.08,

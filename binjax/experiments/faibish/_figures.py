@@ -14,7 +14,7 @@ def _frame_figure(first):
 
     img, om = first["image"], first["objects"]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.6, 1]})
-    ax[0].imshow(img[..., ::-1] if img.ndim == 3 else img, cmap="gray")
+    ax[0].imshow(img, cmap=None if img.ndim == 3 else "gray")  # the render is RGB
     H, W = img.shape[:2]
     rows, cols = om.occupied.shape
     for r in range(rows):

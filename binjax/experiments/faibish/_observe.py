@@ -14,7 +14,6 @@ from ...recycle import (
     centroid_stereo,
     fundamental_matrix,
     hough_orientation,
-    mask_ray_centroid,
     moment_orientation,
     object_masks,
     pair_objects,
@@ -58,7 +57,8 @@ def _angle_diff(a, b) -> float:
 def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = True) -> dict:
     """Render the objects' frames, segment, pair, locate, orient and describe every object.
 
-    Returns per object (NaN / -1 where it was not found): features (n, 11), positions per
+    Returns per object (NaN / -1 where it was not found): features (n, 11), mean CIE Lab
+    colour of the left image's object pixels (n, 3; OpenCV's 8-bit Lab), positions per
     method (n, 3) base m, yaw error (rad), the estimated footprint (mm), the truth, and the
     timing of the per-frame stages (s)."""
     r = rig("faibish")
@@ -69,6 +69,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     belt_T = np.asarray(belt_003().T)
     n = len(objects)
     feats = np.full((n, len(FEATURE_NAMES)), np.nan)
+    colour = np.full((n, 3), np.nan)
     methods = ("paper", "binjax", "measured", "truth")
     P = {m: [projection_matrix(c) for c in cams] for m, cams in chains.items()}
     cams = chains["binjax"]
@@ -98,6 +99,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         if fi == 0:
             first = {"image": images[0], "objects": om[0], "reference": ref[0]}
         gray = np.mean(images[0], axis=2).round().astype(np.uint8)
+        lab = cv2.cvtColor(images[0], cv2.COLOR_RGB2Lab).astype(np.float64)
         tp = to = tf = 0.0
         for a, b in pairs:
             ml = om[0].labels == a
@@ -115,10 +117,9 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             cl, cr = np.asarray(om[0].centroids[a - 1]), np.asarray(om[1].centroids[b - 1])
             pos["paper"][i] = np.asarray(_stereo(*P["binjax"], cl, cr))
             pos["measured"][i] = np.asarray(_stereo(*P["measured"], cl, cr))
-            rc = [mask_ray_centroid(cams[c], om[c].labels == lab) for c, lab in ((0, a), (1, b))]
-            p_rc = np.asarray(_stereo(*P["binjax"], rc[0], rc[1]))
             pair_masks = (om[0].labels == a, om[1].labels == b)
-            pos["binjax"][i] = plane_centroid_stereo(cams, pair_masks, float(p_rc[2]))
+            z0 = float(pos["paper"][i][2])  # the secant steps start at the paper's height
+            pos["binjax"][i] = plane_centroid_stereo(cams, pair_masks, z0)
             s1 = time.perf_counter()
             try:
                 theta = float(hough_orientation(ml))
@@ -132,10 +133,11 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             footprint[i] = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], pos["binjax"][i])
             s2 = time.perf_counter()
             feats[i] = np.asarray(object_features(gray, ml, levels=cfg.levels))
+            colour[i] = lab[ml].mean(axis=0)
             s3 = time.perf_counter()
             tp, to, tf = tp + s1 - s0, to + s2 - s1, tf + s3 - s2
             # the true chain (a diagnosis row, not timed)
-            pos["truth"][i] = plane_centroid_stereo(chains["truth"], pair_masks, float(p_rc[2]))
+            pos["truth"][i] = plane_centroid_stereo(chains["truth"], pair_masks, z0)
         for name, v in (
             ("segment", t1 - t0),
             ("pair", t2 - t1),
@@ -146,6 +148,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             times[name].append(v)
     return {
         "features": feats,
+        "colour": colour,
         "positions": pos,
         "yaw_error": yaw_err,
         "footprint_mm": footprint,
