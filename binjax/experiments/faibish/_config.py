@@ -66,7 +66,7 @@ class Config:
 
 
 QUICK = Config(n_test=60, supersample=1, n_cube_views=4, cube_supersample=1)
-SMOKE = Config(n_learn=20, n_test=12, supersample=1, n_cube_views=3, cube_supersample=1)
+SMOKE = Config(n_learn=20, n_test=12, supersample=1, n_cube_views=4, cube_supersample=1)
 """The notebook's short run under the test suite (a smoke test: no claim is read from it)."""
 
 
