@@ -330,13 +330,22 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             ("binjax", "binjax (Fisher + colour)", line_bj),
         )
     ]
+    # what was not found, and which non-paper Fisher called paper (by material)
+    missed = {
+        str(m): int(np.sum((test.material == m) & ~ot["found"])) for m in np.unique(test.material)
+    }
+    e_called_paper = (yt == 4) & np.isin(preds["fisher"], PAPER_LABELS)
+    confused = {str(m): int(np.sum(e_called_paper & (test.material[ti] == m)))
+                for m in np.unique(test.material[ti][yt == 4])}  # fmt: skip
     md = [
         "## faibish: paper recycling on a conveyor (paper 003)\n",
         f"Learning set {len(li)} of {cfg.n_learn} objects found, held-out {len(ti)} of"
         f" {cfg.n_test} (other keys), {cfg.per_frame} a frame under rig faibish (640 x 480,"
         " f 480 px: 4.8 mm on an assumed 10 um pitch, 1.10 m over the belt), supersampling"
         f" {cfg.supersample}. Classes {_class_list()}"
-        " (A-D paper grades).\n",
+        " (A-D paper grades). Held-out objects not found (no blob, or no pair), by material: "
+        + (", ".join(f"{m} {v}" for m, v in missed.items() if v) or "none")
+        + "; an object not found is never picked.\n",
         f"Calibration on {rep['views']} cube views: Tsai's two steps f error"
         f" {', '.join(f'{100 * e:.2f} %' for e in rep['tsai_f_rel_error'])}; binjax LM f error"
         f" {', '.join(f'{100 * e:.3f} %' for e in rep['lm_f_rel_error'])}, RMS"
@@ -355,6 +364,9 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         )
         + " The ranking is as"
         " measured.\n",
+        "Non-paper that Fisher calls paper, by material: "
+        + ", ".join(f"{m} {v}" for m, v in confused.items())
+        + ".\n",
         "The first five rows are the paper's method (its 11 features); the sixth is binjax's:"
         " the same discriminant with the object's mean colour (CIE Lab, 3 features) added: the"
         " paper's cameras are colour, and mean brightness is not among its texture features.\n",
@@ -449,6 +461,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             "test": int(len(ti)),
             "duplicates": int(ol["duplicates"] + ot["duplicates"]),
             "moment_orientation": int(ol["moment_orientation"] + ot["moment_orientation"]),
+            "test_not_found_by_material": missed,
+            "nonpaper_as_paper_by_material_fisher": confused,
         },
         "wall_s": elapsed,
     }
