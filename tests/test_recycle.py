@@ -189,6 +189,35 @@ def test_an_object_inside_another_groups_bounding_rectangle():
         assert iou(obj.labels == k, m) >= 0.97
 
 
+def test_closing_and_hole_filling_keep_a_printed_sheet_one_object():
+    """A white sheet crossed by a 3 px band of belt-coloured ink and holding a belt-coloured
+    photo block: the paper's pipeline (no closing) sees 2 objects with a hole; ``close_px=3``
+    joins the pieces, ``fill_holes`` fills the block: one object, IoU >= 0.99 with the sheet.
+    A second sheet 12 px away stays separate. Defaults unchanged; a bad close_px refused."""
+    rng = np.random.default_rng(9)
+    clean = textured_belt()
+    ref = RC.reference_frames([shoot(rng, clean) for _ in range(3)])
+    sheet = np.zeros((H, W), bool)
+    sheet[100:300, 100:400] = True
+    other = np.zeros((H, W), bool)
+    other[100:300, 412:560] = True
+    scene = clean.copy()
+    scene[sheet | other] = (235.0, 235.0, 235.0)
+    scene[100:300, 240:243] = clean[100:300, 240:243]  # the ink band, the belt's colours
+    scene[150:200, 150:200] = clean[150:200, 150:200]  # the dark photo block
+    img = shoot(rng, scene)
+    paper = RC.object_masks(img, ref)
+    assert paper.n == 3
+    opt = RC.SegmentOptions(close_px=3, fill_holes=True)
+    obj = RC.object_masks(img, ref, options=opt)
+    assert obj.n == 2
+    k = np.bincount(obj.labels[sheet], minlength=3)[1:].argmax() + 1
+    assert iou(obj.labels == k, sheet) >= 0.99
+    assert iou(obj.labels == 3 - k, other) >= 0.97
+    with pytest.raises(InputError, match="close_px"):
+        RC.object_masks(img, ref, options=RC.SegmentOptions(close_px=-1))
+
+
 # ---------------------------------------------------------------- thresholds
 
 

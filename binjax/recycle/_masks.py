@@ -76,6 +76,12 @@ class SegmentOptions:
         percentiles: linear gamma's ``(low, high)`` percentiles (%) for ``ObjectMasks.limits``.
         smooth: the valley finder's moving-average width (levels, odd).
         min_area_px: components smaller than this (px) are dropped.
+        close_px: radius (px) of a morphological closing (elliptic, ``2 r + 1`` across) of
+            the thresholded mask before labelling; 0: none (the paper's pipeline). It joins
+            the pieces of an object that dark print splits, and can join two objects closer
+            than about ``2 r`` px.
+        fill_holes: fill each component's interior holes (dark print, a dark photo inside a
+            sheet) before labelling; False: the paper's pipeline.
     """
 
     grid: tuple[int, int] = (4, 4)
@@ -87,6 +93,28 @@ class SegmentOptions:
     percentiles: tuple[float, float] = (0.0, 99.5)
     smooth: int = 5
     min_area_px: int = 50
+    close_px: int = 0
+    fill_holes: bool = False
+
+
+def _close_and_fill(mask, member_boxes, origin, o) -> np.ndarray:
+    """``SegmentOptions.close_px`` / ``fill_holes`` on one group's mask (uint8 0 / 1), kept
+    inside the group's own sub-frames."""
+    X0, Y0 = origin
+    inside = np.zeros_like(mask)
+    for x0, y0, x1, y1 in member_boxes:
+        inside[y0 - Y0 : y1 - Y0, x0 - X0 : x1 - X0] = 1
+    if o.close_px > 0:
+        r = int(o.close_px)
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        pad = cv2.copyMakeBorder(mask, r, r, r, r, cv2.BORDER_CONSTANT, value=0)
+        mask = cv2.morphologyEx(pad, cv2.MORPH_CLOSE, k)[r:-r, r:-r]
+    if o.fill_holes:
+        outer, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        filled = np.zeros_like(mask)
+        cv2.drawContours(filled, outer, -1, 1, thickness=cv2.FILLED)
+        mask = filled
+    return mask & inside
 
 
 @dataclass(frozen=True)
@@ -134,6 +162,8 @@ def _check_options(o: SegmentOptions) -> None:
     _check_smooth(o.smooth, 0)
     if not isinstance(o.min_area_px, int | np.integer) or o.min_area_px < 1:
         raise InputError(f"min_area_px must be an integer >= 1, got {o.min_area_px!r}")
+    if not isinstance(o.close_px, int | np.integer) or o.close_px < 0:
+        raise InputError(f"close_px must be an integer >= 0 (0: no closing), got {o.close_px!r}")
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
@@ -221,6 +251,8 @@ def object_masks(
         for k in members:
             x0, y0, x1, y1 = boxes[k]
             mask[y0 - Y0 : y1 - Y0, x0 - X0 : x1 - X0] = q[k] > level
+        if o.close_px > 0 or o.fill_holes:
+            mask = _close_and_fill(mask, [boxes[k] for k in members], (X0, Y0), o)
         n_all, lab, st, c = cv2.connectedComponentsWithStatsWithAlgorithm(
             mask, 8, cv2.CV_32S, cv2.CCL_WU
         )

@@ -14,7 +14,9 @@ empty belt's reference is the median of ``n_reference`` empty frames.
 Pipeline (the paper's steps, ``binjax.recycle`` / ``binjax.texture`` / ``binjax.classify``):
 1. ``object_masks`` of each image against its reference (4 x 4 sub-frames; occupied ones
    only; components merged across sub-frame bounds; Otsu with the colour rule for dark
-   objects).
+   objects), then a 2 px closing and hole filling (``Config.close_px`` / ``fill_holes``, for
+   every row: the paper gets one blob an object; at 2.3 mm a pixel dark print would split a
+   sheet, and a split object's piece is scored as the object).
 2. Left / right objects paired by the calibrated epipolar geometry (the paper: "without
    matching" of features; the blobs still have to be paired when a frame holds several: the
    right blob nearest the left centroid's epipolar line, areas within a factor 2).

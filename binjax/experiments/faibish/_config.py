@@ -35,6 +35,9 @@ class Config:
         n_cube_views: calibration views of the circle cube; cube_supersample their rays a
             pixel side.
         levels: GLCM gray levels.
+        close_px, fill_holes: ``SegmentOptions``' closing radius (px) and hole filling, for
+            every row: the paper's segmentation gives one blob an object, and at 2.3 mm a
+            pixel its median filter alone does not rejoin a sheet that dark print splits.
         belt_speed_m_s, latency_s: belt speed and capture-to-pick latency (vision + reach).
         timing_jitter_s: std of the pick time's error about the planned one.
         cost_threshold: the decision's threshold (the paper's 1.2).
@@ -52,6 +55,8 @@ class Config:
     n_cube_views: int = 6
     cube_supersample: int = 3
     levels: int = 16
+    close_px: int = 2
+    fill_holes: bool = True
     belt_speed_m_s: float = 0.10
     latency_s: float = 0.6
     timing_jitter_s: float = 0.01

@@ -10,6 +10,7 @@ from tqdm import tqdm
 from ...camera import CameraModel
 from ...errors import InputError
 from ...recycle import (
+    SegmentOptions,
     T_cam_ref,
     centroid_stereo,
     fundamental_matrix,
@@ -74,6 +75,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     P = {m: [projection_matrix(c) for c in cams] for m, cams in chains.items()}
     cams = chains["binjax"]
     F = fundamental_matrix(cams)
+    seg = SegmentOptions(close_px=cfg.close_px, fill_holes=cfg.fill_holes)
     pos = {m: np.full((n, 3), np.nan) for m in methods}
     yaw_err = {m: np.full(n, np.nan) for m in ("binjax", "measured")}
     footprint = np.full((n, 2), np.nan)
@@ -91,7 +93,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             true_p[i] = T_base[j, :3, 3] + T_base[j, :3, 2] * objects.size_m[i, 2] / 2
             true_yaw[i] = np.arctan2(T_base[j, 1, 0], T_base[j, 0, 0])
         t0 = time.perf_counter()
-        om = [object_masks(images[c], ref[c]) for c in range(2)]
+        om = [object_masks(images[c], ref[c], options=seg) for c in range(2)]
         t1 = time.perf_counter()
         pairs = pair_objects(om[0], om[1], cams, F)
         t2 = time.perf_counter()
