@@ -24,17 +24,16 @@ against a scikit-image loop. Targets: the paper's 80 ms per sub-frame; binjax's 
 
 import argparse
 
-import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 from _common import interleaved, stats
 from _common import table as fmt_table
 
+from binjax.base import T_from_rt, invert_T, rt_from_T
 from binjax.camera import CameraModel
 from binjax.classify import decide, fit_lda
 from binjax.recycle import (
-    T_cam_ref,
     centroid_stereo,
     hough_orientation,
     object_masks,
@@ -94,9 +93,8 @@ def main():
     T_base_cam0 = np.array([[0.0, -1, 0, 0], [-1, 0, 0, 0], [0, 0, -1, 1.0], [0, 0, 0, 1]])
     base_cams = []
     for cam in cams:
-        T = T_cam_ref(cam) @ np.linalg.inv(T_base_cam0)
-        rt = np.concatenate([cv2.Rodrigues(T[:3, :3])[0].ravel(), T[:3, 3]])
-        base_cams.append(CameraModel("pinhole", cam.intrinsics, (W, H), rt))
+        T = T_from_rt(cam.rt_cam_ref) @ invert_T(T_base_cam0)
+        base_cams.append(CameraModel("pinhole", cam.intrinsics, (W, H), rt_from_T(T)))
     c = jnp.asarray(om.centroids[0])
     stereo = jax.jit(centroid_stereo)
     tex = jax.jit(lambda im, m: glcm_features(glcm(im, distances=(1,), angles=ANGLES,

@@ -18,7 +18,7 @@ from scipy.stats import norm
 from skimage.filters import threshold_otsu
 
 from binjax import recycle as RC
-from binjax.camera import CameraModel
+from binjax.camera import CameraModel, ray_centroid
 from binjax.errors import InputError
 from binjax.lie import T_from_rt, rt_from_T
 
@@ -548,6 +548,13 @@ def test_bad_input_says_what_to_do(belt_scene):
         RC.hough_orientation(np.zeros((8, 8), bool))
 
 
+def _ray_centroid(cam, mask):
+    """The distorted pixel of the mean undistorted ray of a mask's pixels."""
+    yx = np.argwhere(mask).astype(np.float64)
+    return np.asarray(ray_centroid(jnp.asarray(yx[:, ::-1]), jnp.ones(len(yx)), cam.intrinsics,
+                                   lensmodel=cam.lensmodel))  # fmt: skip
+
+
 def test_plane_centroid_stereo_removes_the_perspective_bias():
     """Four thin sheets (0.05 mm film, 170-250 mm, turned 0.4-1.2 rad) rendered by
     rig("faibish") (camera 1 toed in by 0.1 rad, barrel distortion), their true masks: the
@@ -589,7 +596,9 @@ def test_plane_centroid_stereo_removes_the_perspective_bias():
         m = [masks[i] == k + 1 for i in range(2)]
         paper = [np.argwhere(mi)[:, ::-1].mean(axis=0) for mi in m]
         p_paper = np.asarray(RC.centroid_stereo(P[0], P[1], *paper))
-        rays = [RC.mask_ray_centroid(cam, mi) for cam, mi in zip(cams, m, strict=True)]
+        rays = [
+            RC.pinhole_pixels(cam, _ray_centroid(cam, mi)) for cam, mi in zip(cams, m, strict=True)
+        ]
         p_rays = np.asarray(RC.centroid_stereo(P[0], P[1], *rays))
         p = RC.plane_centroid_stereo(cams, m, float(p_rays[2]))
         assert abs(p[2] - top[2]) < 1e-3 and np.linalg.norm(p[:2] - top[:2]) < 3e-4, (k, p - top)

@@ -34,9 +34,7 @@ from ._masks import object_masks as object_masks
 from ._moments import mask_centroid as mask_centroid
 from ._moments import moment_orientation as moment_orientation
 from ._orient import hough_orientation as hough_orientation
-from ._plane import T_cam_ref as T_cam_ref
 from ._plane import fundamental_matrix as fundamental_matrix
-from ._plane import mask_ray_centroid as mask_ray_centroid
 from ._plane import pair_objects as pair_objects
 from ._plane import pinhole_pixels as pinhole_pixels
 from ._plane import plane_centroid_stereo as plane_centroid_stereo
@@ -78,12 +76,10 @@ __all__ = [
     "centroid_stereo",
     "triangulate_centroids",
     "pinhole_pixels",
-    "mask_ray_centroid",
     "fundamental_matrix",
     "pair_objects",
     "plane_centroid_stereo",
     "yaw_on_plane",
-    "T_cam_ref",
     "hough_orientation",
     "predict_on_belt",
     "PickPlan",

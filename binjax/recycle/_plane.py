@@ -3,7 +3,6 @@ blobs (numpy + OpenCV on the host, ``binjax.camera`` for the lens).
 
 - ``pinhole_pixels``: distorted pixels -> the pinhole image of the same rays (the pixels
   ``centroid_stereo``'s pinhole P expects).
-- ``mask_ray_centroid``: a mask's centroid as the mean of its pixels' undistorted rays.
 - ``fundamental_matrix`` / ``pair_objects``: the left / right blobs of one object, by the
   epipolar line (the paper's "without matching" locates from centroids; with several objects
   in a frame the blobs still have to be paired).
@@ -25,17 +24,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..camera import CameraModel, ray_centroid, unproject
+from ..base import T_from_rt, invert_T
+from ..camera import CameraModel, unproject
 from ._position import projection_matrix
 
 
 @functools.partial(jax.jit, static_argnames=("lensmodel",))
-def _pinhole_jit(q, intrinsics, *, lensmodel):
+def _normalised_jit(q, intrinsics, *, lensmodel):
     v, _ = unproject(q, intrinsics, lensmodel=lensmodel)
-    xy = v[..., :2] / v[..., 2:3]
-    return jnp.stack(
-        [intrinsics[0] * xy[..., 0] + intrinsics[2], intrinsics[1] * xy[..., 1] + intrinsics[3]], -1
-    )
+    return v / v[..., 2:3]
+
+
+def _normalised(cam: CameraModel, q) -> np.ndarray:
+    """(n, 3) rays ``(x / z, y / z, 1)`` of (n, 2) distorted pixels, camera frame (rows
+    padded to a power of 2 >= 64 for the unprojection, so similar counts share a program)."""
+    q = np.asarray(q, np.float64).reshape(-1, 2)
+    n = max(64, 1 << int(np.ceil(np.log2(max(len(q), 1)))))
+    pad = np.zeros((n, 2))
+    pad[: len(q)] = q
+    m = _normalised_jit(jnp.asarray(pad), cam.intrinsics, lensmodel=cam.lensmodel)
+    return np.asarray(m)[: len(q)]
 
 
 def pinhole_pixels(cam: CameraModel, q) -> np.ndarray:
@@ -48,32 +56,15 @@ def pinhole_pixels(cam: CameraModel, q) -> np.ndarray:
         (..., 2) float64 px: ``K (x / z, y / z)`` of each pixel's undistorted ray.
     """
     q = np.asarray(q, np.float64)
-    return np.asarray(_pinhole_jit(jnp.asarray(q), cam.intrinsics, lensmodel=cam.lensmodel))
+    m = _normalised(cam, q)
+    K = np.asarray(cam.intrinsics, np.float64)
+    return np.stack([K[0] * m[:, 0] + K[2], K[1] * m[:, 1] + K[3]], -1).reshape(q.shape)
 
 
-@functools.partial(jax.jit, static_argnames=("lensmodel",))
-def _ray_centroid_jit(q, w, intrinsics, *, lensmodel):
-    c = ray_centroid(q, w, intrinsics, lensmodel=lensmodel)
-    return _pinhole_jit(c, intrinsics, lensmodel=lensmodel)
-
-
-def mask_ray_centroid(cam: CameraModel, mask) -> np.ndarray:
-    """The pinhole pixel of the mean ray of a mask's pixels (``binjax.camera.ray_centroid``).
-
-    Args:
-        cam: the camera. mask: (H, W) bool, one object.
-
-    Returns:
-        (2,) float64 pinhole px. Rows are padded to a power of 2 with zero weights, so masks
-        of similar size share one compiled program.
-    """
-    yx = np.argwhere(mask)
-    n = max(256, 1 << int(np.ceil(np.log2(max(len(yx), 1)))))
-    q, w = np.zeros((n, 2)), np.zeros(n)
-    q[: len(yx)], w[: len(yx)] = yx[:, ::-1], 1.0
-    return np.asarray(
-        _ray_centroid_jit(jnp.asarray(q), jnp.asarray(w), cam.intrinsics, lensmodel=cam.lensmodel)
-    )
+def _pose(cam: CameraModel):
+    """(camera centre (3,), R_ref_cam (3, 3)) in the reference frame."""
+    T = invert_T(T_from_rt(cam.rt_cam_ref))
+    return T[:3, 3], T[:3, :3]
 
 
 def fundamental_matrix(cams) -> np.ndarray:
@@ -114,33 +105,14 @@ def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:
     return pairs
 
 
-@functools.partial(jax.jit, static_argnames=("lensmodel",))
-def _normalised_jit(q, intrinsics, *, lensmodel):
-    v, _ = unproject(q, intrinsics, lensmodel=lensmodel)
-    return v / v[..., 2:3]
-
-
-def T_cam_ref(cam: CameraModel) -> np.ndarray:
-    """(4, 4) float64 ``T_cam_ref`` of a camera from its ``rt_cam_ref`` (host numpy, m)."""
-    rt = np.asarray(cam.rt_cam_ref, np.float64)
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = cv2.Rodrigues(rt[:3])[0], rt[3:]
-    return T
-
-
 def _outline_rays(cam: CameraModel, mask):
     """(centre (3,), directions (n, 3)) in the base frame of the rays through the mask's
     outer outline (``cv2.findContours``, every boundary pixel centre, the largest outline),
-    the directions with camera z = 1. Rows padded to a power of 2 for the unprojection."""
+    the directions with camera z = 1."""
     cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64)
-    n = max(64, 1 << int(np.ceil(np.log2(len(xy)))))
-    q = np.zeros((n, 2))
-    q[: len(xy)] = xy
-    m = np.asarray(_normalised_jit(jnp.asarray(q), cam.intrinsics, lensmodel=cam.lensmodel))
-    T = T_cam_ref(cam)
-    R = T[:3, :3].T
-    return -R @ T[:3, 3], m[: len(xy)] @ R.T
+    C, R = _pose(cam)
+    return C, _normalised(cam, xy) @ R.T
 
 
 def _polygon_centroid(x, y) -> np.ndarray:
@@ -208,12 +180,7 @@ def yaw_on_plane(cam: CameraModel, c_px, theta, z_base) -> float:
         x components; a line's yaw is defined modulo pi).
     """
     d = np.array([np.cos(theta), np.sin(theta)])
-    q = pinhole_pixels(cam, np.stack([c_px - 10.0 * d, c_px + 10.0 * d]))
-    K = np.asarray(cam.intrinsics)
-    v = np.stack([(q[:, 0] - K[2]) / K[0], (q[:, 1] - K[3]) / K[1], np.ones(2)], -1)
-    T_cam_base = T_cam_ref(cam)
-    R, t = T_cam_base[:3, :3].T, -T_cam_base[:3, :3].T @ T_cam_base[:3, 3]
-    rays = v @ R.T
-    s = (z_base - t[2]) / rays[:, 2]
-    p = t + s[:, None] * rays
+    C, R = _pose(cam)
+    rays = _normalised(cam, np.stack([c_px - 10.0 * d, c_px + 10.0 * d])) @ R.T
+    p = C + ((z_base - C[2]) / rays[:, 2])[:, None] * rays
     return float(np.arctan2(*(p[1] - p[0])[[1, 0]]))

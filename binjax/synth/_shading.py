@@ -408,29 +408,6 @@ def magazine(x, y, w, params, seed):
     return (1.0 - 0.92 * ink).astype(x.dtype)
 
 
-def _grid_footprint(p_obj, face, seed):
-    """(H, W) footprint width (m) from the hit points of each pixel's neighbours on the same
-    object face (the smaller of the two differences along each image axis, their geometric
-    mean; at most 20 mm): for callers that pass no ``footprint_m``. Other shapes (chosen
-    pixels) give 0 (point samples)."""
-    x = p_obj[0]
-    if x.ndim != 2 or min(x.shape) < 2:
-        return jnp.zeros_like(x)
-    key = seed.astype(jnp.int32) * 8 + face.astype(jnp.int32)
-    big = jnp.asarray(1.0, x.dtype)
-
-    def along(axis):
-        d2 = sum(jnp.diff(p, axis=axis) ** 2 for p in p_obj)
-        d = jnp.where(jnp.diff(key, axis=axis) == 0, jnp.sqrt(d2), big)
-        pad = jnp.full_like(jnp.take(d, jnp.array([0]), axis=axis), big)
-        return jnp.minimum(jnp.concatenate([d, pad], axis), jnp.concatenate([pad, d], axis))
-
-    gx, gy = along(1), along(0)
-    ok_x, ok_y = gx < 0.5, gy < 0.5
-    g = jnp.where(ok_x & ok_y, jnp.sqrt(gx * gy), jnp.where(ok_x, gx, jnp.where(ok_y, gy, 0.0)))
-    return jnp.minimum(g, 0.02).astype(x.dtype)
-
-
 def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
     """Albedo multiplier of each hit from its texture (float32, shape of ``code``).
 
@@ -442,15 +419,15 @@ def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
         params: (4,) tuple of per-pixel texture parameters.
         seed: per-pixel integer seed (the object's slot).
         footprint_m: per-pixel width (m) of the pixel's footprint on the surface, the box
-            filter of ``print``, ``film``, ``newsprint`` and ``magazine`` (None: point samples
-            for ``print`` and ``film``; ``newsprint`` and ``magazine`` then estimate it from
-            the neighbouring pixels' hit points, ``_grid_footprint``); other textures ignore it.
+            filter of ``print``, ``film``, ``newsprint`` and ``magazine`` (None: point
+            samples); other textures ignore it.
     """
     x, y, z = p_obj
     ax = face // 2
     u = jnp.where(ax == 0, y, x)  # in-face coordinates
     v = jnp.where(ax == 2, y, z)
     s = seed * 8 + face
+    fp = jnp.zeros_like(x) if footprint_m is None else footprint_m.astype(x.dtype)
     out = jnp.ones_like(x)
     for c in used:
         if c == WOOD:
@@ -485,18 +462,14 @@ def texture_factor(code, used, p_obj, face, params, seed, *, footprint_m=None):
         elif c == PLAIN:
             f = jnp.ones_like(x)
         elif c in (PRINT, FILM):
-            w = jnp.zeros_like(x) if footprint_m is None else footprint_m.astype(x.dtype)
+            w = fp
             top = face == 4  # the print is on the object's +z face
             fn = cradle_print if c == PRINT else adapter_label
             f = jnp.where(top, fn(x, y, w, params[0]), 1.0)
         elif c in (NEWSPRINT, MAGAZINE):
-            if footprint_m is None:
-                w = _grid_footprint(p_obj, face, seed)
-            else:
-                w = footprint_m.astype(x.dtype)
             # materialised inputs: XLA then compiles the page once, not fused into every
             # producer of x, y (seconds of compile time in the renderer otherwise)
-            xb, yb, wb, pb, sb = jax.lax.optimization_barrier((x, y, w, tuple(params), seed))
+            xb, yb, wb, pb, sb = jax.lax.optimization_barrier((x, y, fp, tuple(params), seed))
             fn = newsprint if c == NEWSPRINT else magazine
             f = jnp.where(face == 4, fn(xb, yb, wb, pb, sb), 1.0)  # ink on +z only
         else:

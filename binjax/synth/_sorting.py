@@ -92,11 +92,7 @@ SORT_MATERIALS = {
 """Material name -> ``Material`` (module docstring for the readings)."""
 
 
-def _texture_code(name: str) -> int:
-    return TEXTURES[name]
-
-
-_SORT_TEXTURES = tuple(sorted({_texture_code(m.texture) for m in SORT_MATERIALS.values()}))
+_SORT_TEXTURES = tuple(sorted({TEXTURES[m.texture] for m in SORT_MATERIALS.values()}))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -246,7 +242,7 @@ def sort_frames(key, objects: SortObjects, *, per_frame: int = 4, shift_m: float
             o.size_m[idx],
             bin=belt,
             albedo=o.albedo[idx],
-            texture=[_texture_code(SORT_MATERIALS[m].texture) for m in o.material[idx]],
+            texture=[TEXTURES[SORT_MATERIALS[m].texture] for m in o.material[idx]],
             tex_params=o.tex_params[idx],
             specular=o.specular[idx],
             shininess=o.shininess[idx],

@@ -200,8 +200,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
     }
     # position and orientation at the pick
     v_belt = cfg.belt_speed_m_s * np.asarray(belt_003().T)[:3, 0]
-    rng = np.random.default_rng(0)
-    jitter = rng.normal(0.0, cfg.timing_jitter_s, len(test))
+    k_jit = jax.random.fold_in(key, 8)  # the pick-time errors: drawn from the run's key
+    jitter = cfg.timing_jitter_s * np.asarray(jax.random.normal(k_jit, (len(test),)))
     p_true_pick = ot["true_p"] + (cfg.latency_s + jitter)[:, None] * v_belt
     est = {
         "paper centroids, calibrated chain, belt predicted": ot["positions"]["paper"]

@@ -3,13 +3,12 @@ hand-eye) and the hand-measured ablation."""
 
 import cv2
 import jax
-import jax.numpy as jnp
 import numpy as np
 
+from ...base import T_from_rt, invert_T, rt_from_T
 from ...calib import calibrate, calibrate_handeye, calibrate_tsai
 from ...camera import CameraModel
 from ...detect import detect
-from ...lie import T_from_rt, rt_from_T
 from ...synth import (
     rig,
     synth_calib_capture,
@@ -20,10 +19,10 @@ from ._config import CUBE, Config
 
 def _in_base(cam0: CameraModel, cam1: CameraModel, T_base_cam0: np.ndarray):
     """The two cameras with ``rt_cam_ref`` = rt_camk_base."""
-    T0 = np.linalg.inv(T_base_cam0)
-    T1 = np.asarray(T_from_rt(jnp.asarray(cam1.rt_cam_ref))) @ T0
+    T0 = invert_T(T_base_cam0)
+    T1 = T_from_rt(cam1.rt_cam_ref) @ T0
     return tuple(
-        CameraModel(c.lensmodel, np.asarray(c.intrinsics), c.imagersize, np.asarray(rt_from_T(T)))
+        CameraModel(c.lensmodel, np.asarray(c.intrinsics), c.imagersize, rt_from_T(T))
         for c, T in ((cam0, T0), (cam1, T1))
     )
 

@@ -7,11 +7,11 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
+from ...base import T_from_rt
 from ...camera import CameraModel
 from ...errors import InputError
 from ...recycle import (
     SegmentOptions,
-    T_cam_ref,
     centroid_stereo,
     fundamental_matrix,
     hough_orientation,
@@ -171,6 +171,6 @@ _stereo = jax.jit(centroid_stereo)
 
 def _px_size_m(cam: CameraModel, p_base) -> float:
     """Size (m) of one pixel at the point ``p_base`` for the camera (pinhole, mean f)."""
-    T = T_cam_ref(cam)
+    T = T_from_rt(cam.rt_cam_ref)
     z = (T[:3, :3] @ p_base + T[:3, 3])[2]
     return float(z / np.mean(np.asarray(cam.intrinsics[:2])))
