@@ -37,9 +37,9 @@ def _normalised_jit(q, intrinsics, *, lensmodel):
 
 def _normalised(cam: CameraModel, q) -> np.ndarray:
     """(n, 3) rays ``(x / z, y / z, 1)`` of (n, 2) distorted pixels, camera frame (rows
-    padded to a power of 2 >= 64 for the unprojection, so similar counts share a program)."""
+    padded to a power of 2 >= 8 for the unprojection, so similar counts share a program)."""
     q = np.asarray(q, np.float64).reshape(-1, 2)
-    n = max(64, 1 << int(np.ceil(np.log2(max(len(q), 1)))))
+    n = max(8, 1 << int(np.ceil(np.log2(max(len(q), 1)))))
     pad = np.zeros((n, 2))
     pad[: len(q)] = q
     m = _normalised_jit(jnp.asarray(pad), cam.intrinsics, lensmodel=cam.lensmodel)
