@@ -276,6 +276,32 @@ def test_histogram_functions_jit_and_vmap():
     assert float(_level(hists[0], method="valley")) == eager == float(loop[0][0])
 
 
+def test_host_levels_equal_the_jax_levels():
+    """The segmentation's host levels (binjax.vision, numpy + OpenCV) equal the JAX ones,
+    and Otsu's from counts equals skimage's on the pixels."""
+    from binjax.vision import first_histogram_minimum_np, histogram_level_np
+
+    rng = np.random.default_rng(11)
+    hists = [np.bincount(_difference_like(s)[0].ravel(), minlength=256) for s in (0, 1, 2)]
+    gap = np.zeros(256)
+    gap[10:20], gap[60:70] = 100.0, 50.0
+    hists += [gap, np.rint(1e4 * norm.pdf(np.arange(256.0), 100.0, 10.0))]
+    hists += [rng.integers(0, 50, 256) * (rng.random(256) > 0.5) for _ in range(20)]
+    for h in hists:
+        for smooth, start in ((1, 0), (5, 0), (9, 30)):
+            lv, found = RC.first_histogram_minimum(h, smooth=smooth, start=start)
+            assert first_histogram_minimum_np(h, smooth=smooth, start=start) == (
+                float(lv),
+                bool(found),
+            )
+        for method in ("otsu", "valley"):
+            assert histogram_level_np(h.astype(np.int64), method) == float(_level(h, method=method))
+    img, _ = _difference_like(3)
+    assert histogram_level_np(np.bincount(img.ravel(), minlength=256), "otsu") == threshold_otsu(
+        img
+    )
+
+
 def test_median_filter_and_linear_gamma():
     rng = np.random.default_rng(2)
     img = rng.integers(40, 120, (60, 80), dtype=np.uint8)

@@ -6,7 +6,8 @@ recycling"): objects on a conveyor under two fixed colour cameras, located witho
 2. Median filter, linear gamma, Otsu / first histogram minimum (``median_filter``,
    ``linear_gamma``, ``first_histogram_minimum``, ``histogram_level``) and the objects of a
    frame (``object_masks``: components merged across sub-frame bounds; the colour-dependent
-   rule for dark objects), numpy + OpenCV.
+   rule for dark objects), numpy + OpenCV: these host steps live in ``binjax.vision``
+   (shared with the runtime's ``sorting`` pipeline) and are re-exported here.
 3. Stereo without matching: sub-pixel centroids (``mask_centroid``, ``ObjectMasks.centroids``)
    solved for (X, Y, Z) by pseudo-inverse least squares (``centroid_stereo``, from
    ``projection_matrix``); ``triangulate_centroids`` is the same through ``binjax.stereo``.
@@ -24,16 +25,25 @@ with ``jax.vmap``). Features and classifiers are ``binjax.texture`` / ``binjax.c
 """
 
 from .. import _jax  # noqa: F401
+from ..vision import DETECTION_THRESHOLD as DETECTION_THRESHOLD
+from ..vision import MIN_SUBFRAME_PX as MIN_SUBFRAME_PX
+from ..vision import RULES as RULES
+from ..vision import ObjectMasks as ObjectMasks
+from ..vision import SegmentOptions as SegmentOptions
+from ..vision import SubframeGrid as SubframeGrid
+from ..vision import difference_image as difference_image
+from ..vision import hough_orientation as hough_orientation
+from ..vision import linear_gamma as linear_gamma
+from ..vision import median_filter as median_filter
+from ..vision import object_masks as object_masks
+from ..vision import occupied_subframes as occupied_subframes
+from ..vision import reference_frames as reference_frames
+from ..vision import subframe_grid as subframe_grid
 from ._belt import PickPlan as PickPlan
 from ._belt import plan_pick as plan_pick
 from ._belt import predict_on_belt as predict_on_belt
-from ._masks import RULES as RULES
-from ._masks import ObjectMasks as ObjectMasks
-from ._masks import SegmentOptions as SegmentOptions
-from ._masks import object_masks as object_masks
 from ._moments import mask_centroid as mask_centroid
 from ._moments import moment_orientation as moment_orientation
-from ._orient import hough_orientation as hough_orientation
 from ._plane import fundamental_matrix as fundamental_matrix
 from ._plane import pair_objects as pair_objects
 from ._plane import pinhole_pixels as pinhole_pixels
@@ -42,17 +52,8 @@ from ._plane import yaw_on_plane as yaw_on_plane
 from ._position import centroid_stereo as centroid_stereo
 from ._position import projection_matrix as projection_matrix
 from ._position import triangulate_centroids as triangulate_centroids
-from ._subframes import DETECTION_THRESHOLD as DETECTION_THRESHOLD
-from ._subframes import MIN_SUBFRAME_PX as MIN_SUBFRAME_PX
-from ._subframes import SubframeGrid as SubframeGrid
-from ._subframes import difference_image as difference_image
-from ._subframes import occupied_subframes as occupied_subframes
-from ._subframes import reference_frames as reference_frames
-from ._subframes import subframe_grid as subframe_grid
 from ._threshold import first_histogram_minimum as first_histogram_minimum
 from ._threshold import histogram_level as histogram_level
-from ._threshold import linear_gamma as linear_gamma
-from ._threshold import median_filter as median_filter
 
 __all__ = [
     "DETECTION_THRESHOLD",

@@ -13,9 +13,28 @@ deployable runtime, so the two run one implementation instead of two copies.
   ``match_regions``, ``plane_input``, ``plane_draws``) behind
   ``binjax.pick.locate_top_face`` and the runtime's ``stereo_plane`` pipeline.
 
+- Paper 003's belt vision: sub-frames, the empty-belt reference and occupancy
+  (``subframe_grid``, ``reference_frames``, ``difference_image``, ``occupied_subframes``),
+  median filter, linear gamma and the histogram levels (``median_filter``, ``linear_gamma``,
+  ``histogram_level_np``), the objects of a frame (``object_masks``) and their orientation
+  (``hough_orientation``), re-exported by ``binjax.recycle``.
+
 Importing it never loads JAX (``tests/test_architecture.py``).
 """
 
+from ._belt_levels import METHODS as HISTOGRAM_METHODS
+from ._belt_levels import check_valley_options as check_valley_options
+from ._belt_levels import first_histogram_minimum_np as first_histogram_minimum_np
+from ._belt_levels import histogram_level_np as histogram_level_np
+from ._belt_levels import linear_gamma as linear_gamma
+from ._belt_levels import median_filter as median_filter
+from ._belt_levels import otsu_from_counts_np as otsu_from_counts_np
+from ._belt_levels import stretch_limits as stretch_limits
+from ._belt_levels import stretch_lut as stretch_lut
+from ._belt_masks import RULES as RULES
+from ._belt_masks import ObjectMasks as ObjectMasks
+from ._belt_masks import SegmentOptions as SegmentOptions
+from ._belt_masks import object_masks as object_masks
 from ._candidates import Candidate as Candidate
 from ._candidates import CandidateOptions as CandidateOptions
 from ._candidates import find_candidates as find_candidates
@@ -33,6 +52,7 @@ from ._locate import match_pair as match_pair
 from ._locate import match_regions as match_regions
 from ._locate import plane_draws as plane_draws
 from ._locate import plane_input as plane_input
+from ._orient import hough_orientation as hough_orientation
 from ._refine import FLAT_STD as FLAT_STD
 from ._refine import REFINE_EDGE as REFINE_EDGE
 from ._refine import REFINE_FLAT as REFINE_FLAT
@@ -47,8 +67,36 @@ from ._sift import match_sgbm as match_sgbm
 from ._sift import match_sift as match_sift
 from ._sift import sift_keypoints as sift_keypoints
 from ._sift import unpack_octave as unpack_octave
+from ._subframes import DETECTION_THRESHOLD as DETECTION_THRESHOLD
+from ._subframes import MIN_SUBFRAME_PX as MIN_SUBFRAME_PX
+from ._subframes import SubframeGrid as SubframeGrid
+from ._subframes import difference_image as difference_image
+from ._subframes import occupied_subframes as occupied_subframes
+from ._subframes import reference_frames as reference_frames
+from ._subframes import subframe_grid as subframe_grid
 
 __all__ = [
+    "HISTOGRAM_METHODS",
+    "check_valley_options",
+    "first_histogram_minimum_np",
+    "histogram_level_np",
+    "linear_gamma",
+    "median_filter",
+    "otsu_from_counts_np",
+    "stretch_limits",
+    "stretch_lut",
+    "RULES",
+    "ObjectMasks",
+    "SegmentOptions",
+    "object_masks",
+    "hough_orientation",
+    "DETECTION_THRESHOLD",
+    "MIN_SUBFRAME_PX",
+    "SubframeGrid",
+    "difference_image",
+    "occupied_subframes",
+    "reference_frames",
+    "subframe_grid",
     "Candidate",
     "CandidateOptions",
     "find_candidates",

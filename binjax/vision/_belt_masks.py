@@ -1,4 +1,5 @@
-"""Paper 003, steps 1-2 together: object masks from the occupied sub-frames (numpy + OpenCV).
+"""Paper 003, steps 1-2 together: object masks from the occupied sub-frames (numpy + OpenCV;
+shared by ``binjax.recycle`` and the runtime's ``sorting`` pipeline).
 
 ``object_masks`` runs the paper's segmentation on the sub-frames that ``occupied_subframes``
 marks, and only on those: median filter (with a halo of real neighbouring pixels, so a
@@ -38,7 +39,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..base import LEVELS
 from ..errors import InputError
+from ._belt_levels import (
+    METHODS,
+    _check_ksize,
+    _check_percentiles,
+    check_valley_options,
+    histogram_level_np,
+    stretch_limits,
+)
 from ._subframes import (
     DETECTION_THRESHOLD,
     _check_occupancy_options,
@@ -46,15 +56,6 @@ from ._subframes import (
     check_same,
     difference_image,
     subframe_grid,
-)
-from ._threshold import (
-    LEVELS,
-    METHODS,
-    _check_ksize,
-    _check_percentiles,
-    _check_smooth,
-    histogram_level_np,
-    stretch_limits,
 )
 
 RULES = ("colour", "brightness", "signed")
@@ -159,7 +160,7 @@ def _check_options(o: SegmentOptions) -> None:
     _check_occupancy_options(o.diff_threshold, o.min_fraction)
     _check_ksize(o.median_ksize)
     _check_percentiles(o.percentiles)
-    _check_smooth(o.smooth, 0)
+    check_valley_options(o.smooth, 0)
     if not isinstance(o.min_area_px, int | np.integer) or o.min_area_px < 1:
         raise InputError(f"min_area_px must be an integer >= 1, got {o.min_area_px!r}")
     if not isinstance(o.close_px, int | np.integer) or o.close_px < 0:
@@ -234,7 +235,7 @@ def object_masks(
     q = [_filtered(src, b, o.median_ksize) for b in boxes]
     counts = sum(np.bincount(s.reshape(-1), minlength=LEVELS) for s in q)
     lo, hi = stretch_limits(counts, o.percentiles)
-    level = histogram_level_np(counts, o.method, int(o.smooth), 0)
+    level = histogram_level_np(counts, o.method, smooth=int(o.smooth))
     if o.rule != "brightness":
         level = max(level, float(o.diff_threshold))
     # Objects can only span 8-adjacent occupied sub-frames: label each group of them on its
