@@ -104,12 +104,12 @@ def _picker(args, *, self_test: bool = True):
 
 
 def _pick(args) -> int:
-    from ..runtime import check_pose_format, pose_to_wire, read_gray
+    from ..runtime import check_pose_format, pose_to_wire, read_image
 
     fmt = check_pose_format(args.pose_format)
     send_to = _hostport(args.send) if args.send else None  # checked before any work
     picker = _picker(args)
-    left, right = read_gray(args.left), read_gray(args.right)
+    left, right = (read_image(p, colour=picker.colour) for p in (args.left, args.right))
     t = Path(args.left).stat().st_mtime if args.capture_time is None else args.capture_time
     pick = picker.pick(left, right, capture_time=t)
     out = {k: pick[k] for k in ("ok", "reason", "capture_time", "age_s", "objects_remaining")}
@@ -196,6 +196,8 @@ def _robot_sim(args) -> int:
         token=token,
         misbehave=args.misbehave or (),
         every=args.every,
+        belt_velocity_m_s=args.belt,
+        reach_s=args.reach,
     )
     t0 = time.monotonic()
     try:
@@ -410,5 +412,19 @@ def add_runtime_parsers(subparsers) -> None:
         ),
     )
     r.add_argument("--every", type=_count_arg, default=3, help="misbehave every N-th request")
+    r.add_argument(
+        "--belt",
+        nargs=3,
+        type=float,
+        metavar=("VX", "VY", "VZ"),
+        help="the objects ride a belt at this velocity (m/s, base frame): the robot tracks"
+        " each pick's belt_velocity from its pose_time and is judged against the moved truth",
+    )
+    r.add_argument(
+        "--reach",
+        type=_seconds_arg(allow_zero=True),
+        default=0.0,
+        help="on a belt: s from a PICK's arrival to the cup touching (default 0)",
+    )
     r.add_argument("--log", help="write every pick and its check as JSON here")
     r.set_defaults(func=_robot_sim, uses_jax=False)

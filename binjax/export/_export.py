@@ -38,8 +38,11 @@ def _rigid(T, name: str) -> list:
 
 def _png(img: np.ndarray, name: str) -> bytes:
     img = np.asarray(img)
-    if img.dtype != np.uint8 or img.ndim != 2:
-        raise InputError(f"{name} must be a uint8 (H, W) gray image, got {img.dtype} {img.shape}")
+    if img.dtype != np.uint8 or not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)):
+        raise InputError(
+            f"{name} must be a uint8 (H, W) gray or (H, W, 3) BGR image, got {img.dtype}"
+            f" {img.shape}"
+        )
     ok, buf = cv2.imencode(".png", img)
     if not ok:
         raise InputError(f"could not encode {name} as PNG")
@@ -183,7 +186,7 @@ def write_bundle(
         )
     size = tuple(int(v) for v in cameras[0].imagersize)
     for k in ("left", "right"):
-        shape = np.shape(golden.get(k))
+        shape = np.shape(golden.get(k))[:2]
         if shape[::-1] != size:
             raise InputError(
                 f"the golden {k} image is {shape[::-1]} (W, H) but camera 0 is calibrated for"
@@ -452,9 +455,9 @@ def export_from_run(
                     weights = {k: z[k] for k in z.files}
             if e.get("golden"):
                 g = e["golden"]
-                golden = {
-                    "left": cv2.imread(str(d / g["left"]), cv2.IMREAD_GRAYSCALE),
-                    "right": cv2.imread(str(d / g["right"]), cv2.IMREAD_GRAYSCALE),
+                golden = {  # gray, or BGR for a colour kind: as written
+                    "left": cv2.imread(str(d / g["left"]), cv2.IMREAD_UNCHANGED),
+                    "right": cv2.imread(str(d / g["right"]), cv2.IMREAD_UNCHANGED),
                 }
                 golden["locate"] = json.loads((d / g["locate"]).read_text())
         if (d / "uncertainty.npz").is_file():

@@ -28,9 +28,9 @@ from ._journal import Journal as Journal
 from ._journal import JournalError as JournalError
 from ._link import PROTOCOL_VERSION as PROTOCOL_VERSION
 from ._link import PickServer as PickServer
-from ._link import PickService as PickService
 from ._picker import Picker as Picker
 from ._picker import check_envelope as check_envelope
+from ._pipelines import COLOUR_KINDS as COLOUR_KINDS
 from ._pipelines import PIPELINES as PIPELINES
 from ._pipelines import MidpointNP as MidpointNP
 from ._pipelines import get_pipeline as get_pipeline
@@ -43,8 +43,10 @@ from ._poses import pose_from_wire as pose_from_wire
 from ._poses import pose_to_wire as pose_to_wire
 from ._robot_sim import RobotSim as RobotSim
 from ._robot_sim import load_truth as load_truth
+from ._service import PickService as PickService
 from ._source import DirectorySource as DirectorySource
 from ._source import read_gray as read_gray
+from ._source import read_image as read_image
 
 __all__ = [
     "MANIFEST",
@@ -73,6 +75,7 @@ __all__ = [
     "PickService",
     "Picker",
     "check_envelope",
+    "COLOUR_KINDS",
     "PIPELINES",
     "MidpointNP",
     "get_pipeline",
@@ -89,4 +92,5 @@ __all__ = [
     "load_truth",
     "DirectorySource",
     "read_gray",
+    "read_image",
 ]

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ._camera_np import CameraNP, parse_cameramodel, parse_opencv_yaml
+from ._pipelines import COLOUR_KINDS
 
 SCHEMA_VERSION = "2.1.0"
 MANIFEST = "manifest.json"
@@ -441,10 +442,12 @@ def _read_files(path: Path, source: str) -> dict[str, bytes]:
     raise BundleError(f"bundle {path} does not exist (give a bundle directory or .zip)")
 
 
-def _decode_gray(data: bytes, name: str, source: str) -> np.ndarray:
+def _decode_image(data: bytes, name: str, source: str, *, colour: bool) -> np.ndarray:
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if img is None or img.dtype != np.uint8 or img.ndim != 2:
-        raise BundleError(f"{source}: {name} must be an 8-bit grayscale PNG")
+    want_nd = 3 if colour else 2
+    if img is None or img.dtype != np.uint8 or img.ndim != want_nd:
+        what = "an 8-bit BGR colour PNG" if colour else "an 8-bit grayscale PNG"
+        raise BundleError(f"{source}: {name} must be {what} (pipeline kind's input)")
     return img
 
 
@@ -552,16 +555,14 @@ def read_bundle(path: str | os.PathLike, *, signing_key: bytes | None = None) ->
         expected = json.loads(files[g["expected"]].decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise BundleError(f"{source}: {g['expected']} is not valid JSON ({err})") from err
-    golden = {
-        "left": _decode_gray(files[g["left"]], g["left"], source),
-        "right": _decode_gray(files[g["right"]], g["right"], source),
-        "expected": expected,
-    }
+    colour = manifest["pipeline"]["kind"] in COLOUR_KINDS
+    golden = {k: _decode_image(files[g[k]], g[k], source, colour=colour) for k in ("left", "right")}
+    golden["expected"] = expected
     want = tuple(cameras[0].imagersize)[::-1]
     for k in ("left", "right"):
-        if golden[k].shape != want:
+        if golden[k].shape[:2] != want:
             raise BundleError(
-                f"{source}: the golden {k} image is {golden[k].shape[::-1]} (W, H) but camera 0"
+                f"{source}: the golden {k} image is {golden[k].shape[:2][::-1]} (W, H) but camera 0"
                 f" is calibrated for {want[::-1]}; the cameras and the images do not belong"
                 " together"
             )

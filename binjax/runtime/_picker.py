@@ -9,7 +9,7 @@ from ..base import tool_pose
 from ..errors import InputError
 from ._bundle import Bundle
 from ._camera_np import unproject_to_depth_np
-from ._pipelines import get_pipeline
+from ._pipelines import COLOUR_KINDS, get_pipeline
 from ._uncertainty import pick_sigma_mm
 
 
@@ -104,14 +104,47 @@ class Picker:
         self.max_age_s = float(bundle.safety["max_age_s"] if max_age_s is None else max_age_s)
         self.max_skew_s = float(max_skew_s)
         self.T_base_cam0 = bundle.transforms["T_base_cam0"]
+        self.colour = bundle.kind in COLOUR_KINDS
+        belt = bundle.config.get("belt") if isinstance(bundle.config, dict) else None
+        self.belt_v = None
+        self.lead_s = 0.0
+        if belt:
+            try:
+                v = np.asarray(belt["velocity_m_s"], np.float64).reshape(3)
+                self.lead_s = float(belt.get("lead_s", 0.0))
+            except (KeyError, TypeError, ValueError) as err:
+                raise InputError(
+                    "pipeline.config.belt must be {'velocity_m_s': [vx, vy, vz] (m/s, base"
+                    f" frame), 'lead_s': s}}; got {belt!r}"
+                ) from err
+            if not (np.all(np.isfinite(v)) and math.isfinite(self.lead_s) and self.lead_s >= 0):
+                raise InputError(f"pipeline.config.belt: finite velocity and lead_s >= 0; {belt}")
+            self.belt_v = v
 
-    def pick_from_location(self, loc: dict) -> dict:
+    def valid_until(self, p_base, t_pose: float) -> float:
+        """The last time (s, epoch) the belt keeps a point that is at ``p_base`` at
+        ``t_pose`` inside the envelope's box (``inf`` without a belt or at rest)."""
+        if self.belt_v is None:
+            return math.inf
+        t = math.inf
+        lo, hi = self.bundle.box_min_m, self.bundle.box_max_m
+        for i in range(3):
+            v = self.belt_v[i]
+            if v > 0:
+                t = min(t, t_pose + (hi[i] - p_base[i]) / v)
+            elif v < 0:
+                t = min(t, t_pose + (lo[i] - p_base[i]) / v)
+        return t
+
+    def pick_from_location(self, loc: dict, *, dt_s: float = 0.0) -> dict:
         """Pose from a pipeline result without the age check: the pipeline's own
         ``T_base_tool`` when it gives one (a located face), else the vertical pick at
-        ``centroid_px`` and depth ``z_m``.
+        ``centroid_px`` and depth ``z_m``; moved ``dt_s`` along the belt (a bundle with
+        ``pipeline.config.belt``) before the envelope check.
 
         Args:
             loc: the pipeline's result dict.
+            dt_s: seconds from the capture to the time the pose is for (s).
 
         Returns:
             dict with ``ok``, ``reason``, ``T_base_tool`` ((4, 4) nested list, m) or None,
@@ -122,7 +155,7 @@ class Picker:
             out["reason"] = f"not_found: {loc.get('reason') or 'no object'}"
             return out
         if loc.get("T_base_tool") is not None:
-            return self._checked(out, loc["T_base_tool"])
+            return self._checked(out, self._moved(loc["T_base_tool"], dt_s))
         q, z = loc.get("centroid_px"), loc.get("z_m")
         try:
             q = np.asarray(q, dtype=np.float64).reshape(2)
@@ -142,7 +175,17 @@ class Picker:
         axis = Pb[2] - Pb[1]
         yaw = math.atan2(axis[1], axis[0])
         yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2  # the blob axis has no direction
-        return self._checked(out, tool_pose(Pb[0], yaw), yaw)
+        return self._checked(out, self._moved(tool_pose(Pb[0], yaw), dt_s), yaw)
+
+    def _moved(self, T, dt_s: float):
+        if self.belt_v is None or dt_s == 0.0:
+            return T
+        try:
+            T = np.array(T, dtype=np.float64).reshape(4, 4)
+        except (TypeError, ValueError):
+            return T  # _checked says why
+        T[:3, 3] += dt_s * self.belt_v
+        return T
 
     def _checked(self, out: dict, T, yaw: float | None = None) -> dict:
         try:
@@ -179,9 +222,13 @@ class Picker:
         """Run the pipeline on one stereo pair and return a pick (or why there is none).
 
         Args:
-            left, right: uint8 (H, W) gray images from camera 0 and camera 1.
+            left, right: uint8 (H, W) gray images from camera 0 and camera 1 ((H, W, 3)
+                BGR for a colour kind, ``Picker.colour``).
             capture_time: when the pair was taken (s since the epoch, UTC).
-            now: the current time (default ``time.time()``), for the age check.
+            now: the current time (default ``time.time()``), for the age check and the
+                belt: with ``pipeline.config.belt`` the pose is the object's at
+                ``pose_time = now + belt.lead_s``, moved along the belt from its place at
+                the capture, and checked against the envelope there.
 
         Returns:
             dict: ``ok`` (bool), ``reason`` (None or why not: ``not_found: ...``, ``nan: ...``,
@@ -191,20 +238,65 @@ class Picker:
             ``T_base_tool`` ((4, 4) list,
             tool z down, m, base frame), ``p_base_m``, ``yaw_rad``, ``capture_time``,
             ``age_s``, ``objects_remaining`` (the pipeline's estimate, or the other segmented
-            regions), ``locate`` (the pipeline's raw result).
+            regions), ``locate`` (the pipeline's raw result); with a belt also
+            ``pose_time`` (s, epoch), ``belt_velocity_m_s`` ((3,) base frame) and
+            ``valid_until`` (s, epoch: when the tracked point leaves the envelope's box;
+            None if never).
         """
+        loc = self._locate(left, right)
+        return self._record(loc, capture_time, now)
+
+    def pick_all(
+        self, left: np.ndarray, right: np.ndarray, *, capture_time: float, now: float | None = None
+    ) -> list[dict]:
+        """Every pick of one stereo pair: one record per object the pipeline would pick
+        (its ``objects`` with ``pick`` true, in its order; the ``sorting`` kind), else the
+        one record of ``pick``. Each has ``object`` (the index in the pipeline's ``objects``,
+        or None) and ``pick``'s fields; ``objects_remaining`` counts the picks after it.
+        """
+        loc = self._locate(left, right)
+        objs = [(k, o) for k, o in enumerate(loc.get("objects") or []) if o.get("pick")]
+        if not objs:
+            return [self._record(loc, capture_time, now) | {"object": None}]
+        out = []
+        for n, (k, o) in enumerate(objs):
+            one = {
+                **loc,
+                "found": True,
+                "reason": None,
+                "T_base_tool": o["T_base_tool"],
+                "centroid_px": o.get("centroid_px"),
+                "objects_remaining": len(objs) - n - 1,
+            }
+            rec = self._record(one, capture_time, now)
+            rec["object"] = k
+            rec["cells"] = o.get("cells")
+            rec["label"] = o.get("label")
+            out.append(rec)
+        return out
+
+    def _locate(self, left, right) -> dict:
+        want_nd = 3 if self.colour else 2
+        what = "uint8 (H, W, 3) BGR colour" if self.colour else "uint8 (H, W) gray"
         for name, img in (("left", left), ("right", right)):
-            if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 2:
-                raise InputError(f"the {name} image must be a uint8 (H, W) gray array")
+            if (
+                not isinstance(img, np.ndarray)
+                or img.dtype != np.uint8
+                or img.ndim != want_nd
+                or (img.ndim == 3 and img.shape[2] != 3)
+            ):
+                raise InputError(
+                    f"the {name} image must be a {what} array (pipeline kind {self.bundle.kind})"
+                )
         if left.shape != right.shape:
             raise InputError(f"left {left.shape} and right {right.shape} images differ in size")
         want = tuple(self.bundle.cameras[0].imagersize)
-        if left.shape[::-1] != want:
+        if left.shape[:2][::-1] != want:
             raise InputError(
-                f"the images are {left.shape[::-1]} (W, H) but the bundle's camera 0 is"
+                f"the images are {left.shape[:2][::-1]} (W, H) but the bundle's camera 0 is"
                 f" calibrated for {want}; send full-size images of the calibrated cameras"
             )
-        loc = self.locate(
+        return self.locate(
             left,
             right,
             config=self.bundle.config,
@@ -212,8 +304,17 @@ class Picker:
             cameras=self.bundle.cameras,
             transforms=self.bundle.transforms,
         )
-        out = self.pick_from_location(loc)
+
+    def _record(self, loc: dict, capture_time: float, now: float | None) -> dict:
         now = time.time() if now is None else now
+        t_pose = now + self.lead_s if self.belt_v is not None else float(capture_time)
+        out = self.pick_from_location(loc, dt_s=t_pose - float(capture_time))
+        if self.belt_v is not None:
+            out["pose_time"] = t_pose
+            out["belt_velocity_m_s"] = self.belt_v.tolist()
+            p = out["p_base_m"]
+            vu = math.inf if p is None else self.valid_until(np.asarray(p), t_pose)
+            out["valid_until"] = vu if math.isfinite(vu) else None
         age = now - float(capture_time)
         n = loc.get("objects_remaining")
         if n is None:

@@ -1,19 +1,24 @@
 """Pipeline kinds of the runtime, keyed by the manifest's ``pipeline.kind``.
 
 Every kind is a function ``locate(left, right, *, config, weights, cameras, transforms) ->
-dict`` with uint8 (H, W) gray images (``transforms``: the bundle's, name -> (4, 4) m) and the
-result keys of the Hema interface: ``found``, ``reason``, ``centroid_px`` ([x, y], full-size
-left image px), ``z_m`` (camera-0 depth of the object's top face, m), ``blob_area_px``,
-``n_blobs``, ``angle_rad`` (blob major axis in the image) and optionally
-``objects_remaining``. A kind that locates a whole pose (a tilted face) returns it as
-``T_base_tool`` ((4, 4) list, base frame, m, tool z into the face); the Picker then sends
-that pose (after the envelope and tilt checks) instead of building a vertical one from
-``centroid_px`` and ``z_m``. A new kind is a new entry here; the bundle format does not change.
+dict`` with uint8 (H, W) gray images (``(H, W, 3)`` BGR for the kinds in ``COLOUR_KINDS``;
+``transforms``: the bundle's, name -> (4, 4) m) and the result keys of the Hema interface:
+``found``, ``reason``, ``centroid_px`` ([x, y], full-size left image px), ``z_m`` (camera-0
+depth of the object's top face, m), ``blob_area_px``, ``n_blobs``, ``angle_rad`` (blob major
+axis in the image) and optionally ``objects_remaining``. A kind that locates a whole pose (a
+tilted face) returns it as ``T_base_tool`` ((4, 4) list, base frame, m, tool z into the
+face); the Picker then sends that pose (after the envelope and tilt checks) instead of
+building a vertical one from ``centroid_px`` and ``z_m``. A kind that picks several objects
+of one pair returns them as ``objects`` (dicts with ``pick``, ``T_base_tool``, ...;
+``Picker.pick_all`` makes one pick of each). A new kind is a new entry here; the bundle
+format does not change.
 
 Kinds:
 - ``hema``: ``binjax.runtime._hema_np.hema_locate_np`` (Hema et al., 000 / 001).
 - ``stereo_plane``: ``binjax.runtime._stereo_plane.stereo_plane_locate``, paper 002's stereo
   top-face locator (binjax's picker; the twin of ``binjax.pick.locate_top_face``).
+- ``sorting``: ``binjax.runtime._sorting.sorting_locate``, paper 003's recycling line: every
+  object on the belt classified, a pick for each paper object (colour BGR images).
 - ``blob_stereo``: Otsu (or a fixed threshold) on both images, the largest blob in each,
   its centroid triangulated through the rig (midpoint of the two rays). Config:
   ``{"threshold": "otsu" | 0..255, "min_area_px": int}``.
@@ -198,7 +203,22 @@ def _stereo_plane(left, right, *, config, weights, cameras, transforms=None):
     )
 
 
-PIPELINES = {"hema": _hema, "blob_stereo": _blob_stereo, "stereo_plane": _stereo_plane}
+def _sorting(left, right, *, config, weights, cameras, transforms=None):
+    from ._sorting import sorting_locate
+
+    return sorting_locate(
+        left, right, config=config, weights=weights, cameras=cameras, transforms=transforms
+    )
+
+
+PIPELINES = {
+    "hema": _hema,
+    "blob_stereo": _blob_stereo,
+    "stereo_plane": _stereo_plane,
+    "sorting": _sorting,
+}
+#: the kinds that take colour (H, W, 3) BGR images (the others take (H, W) gray)
+COLOUR_KINDS = {"sorting"}
 
 
 def register_pipeline(kind: str, locate) -> None:

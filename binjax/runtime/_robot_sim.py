@@ -7,6 +7,15 @@ face everywhere, and the pick point's height is within 2 mm of that face.
 Ground truth is read from ``truth.json`` of ``binjax synth bin``: per frame a list of objects
 with ``T_base_obj`` (4x4, m; the box's centre) and ``size_m`` (3 side lengths along its axes).
 The frame list is ``truth["frames"]``; a frame's name is its ``name`` or ``"%04d" % index``.
+
+On a belt (``belt_velocity_m_s``, the belt's true velocity in the base frame) the objects
+move: an object is at ``T_base_obj`` at the frame's capture time (the PICK's
+``capture_time``) and ``v (t - capture_time)`` further on at time t. The robot tracks the
+belt as a conveyor-tracking controller does: it reaches the pick ``reach_s`` after the PICK
+arrives, at the PICK's pose moved by its ``belt_velocity`` from its ``pose_time``, and does
+not go when that is after the PICK's ``valid_until`` (the object has left the envelope;
+reported ``missed``, outcome ``too_late``). A truth object's optional ``paper`` flag counts
+the line's purity.
 """
 
 import json
@@ -54,6 +63,8 @@ class RobotSim:
         timeout_s: read timeout of each reply.
         reconnect_s: keep trying to reconnect this long (server restarts).
         seed: for the misbehaviour bytes.
+        belt_velocity_m_s: (3,) the belt's true velocity (m/s, base frame); None: no belt.
+        reach_s: on a belt, the time from a PICK's arrival to the cup touching (s).
     """
 
     def __init__(
@@ -70,6 +81,8 @@ class RobotSim:
         timeout_s: float = 10.0,
         reconnect_s: float = 20.0,
         seed: int = 0,
+        belt_velocity_m_s=None,
+        reach_s: float = 0.0,
     ):
         self.addr = (host, port)
         self.truth = truth
@@ -83,6 +96,8 @@ class RobotSim:
         self.seq = 0
         self.log: list[dict] = []
         self.anomalies: list[str] = []
+        self.belt = None if belt_velocity_m_s is None else [float(v) for v in belt_velocity_m_s]
+        self.reach_s = float(reach_s)
 
     # -- transport -------------------------------------------------------------------------
     def connect(self) -> None:
@@ -195,7 +210,17 @@ class RobotSim:
         T = pose_from_wire(r["pose"], r["pose_format"])
         frame = r.get("frame")
         objects = self.truth.get(str(frame))
-        ok, detail = check_pick(objects, T) if objects is not None else (False, {})
+        late = False
+        if self.belt is not None and objects is not None:
+            T, objects, late = self._on_belt(r, T, objects)
+        if late:
+            ok, detail = False, {"object": None, "z_err_m": None, "outcome": "too_late"}
+        else:
+            ok, detail = check_pick(objects, T) if objects is not None else (False, {})
+        if objects is not None and detail.get("object") is not None:
+            hit = next((o for k, o in enumerate(objects) if o.get("id", k) == detail["object"]))
+            if "paper" in hit:
+                detail["paper"] = bool(hit["paper"])
         outcome = "picked" if ok else "missed"
         ack = self.request("RESULT", pick_id=r["pick_id"], outcome=outcome)
         if ack.get("type") != "RESULT_OK":
@@ -203,11 +228,30 @@ class RobotSim:
         return {
             "type": "PICK",
             "frame": frame,
+            "object": r.get("object"),
             "pick_id": r["pick_id"],
             "outcome": outcome,
             "pose": r["pose"],
             **detail,
         }
+
+    def _on_belt(self, r: dict, T, objects):
+        """The tracked pose and the moved objects when the cup touches; late: not gone."""
+        scale = 1e-3 if r["pose_format"].startswith("mm") else 1.0
+        t_touch = time.time() + self.reach_s
+        late = r.get("valid_until") is not None and t_touch > r["valid_until"]
+        v_est = [scale * v for v in r.get("belt_velocity") or (0.0, 0.0, 0.0)]
+        dt = t_touch - float(r.get("pose_time", r["capture_time"]))
+        T = T.copy()
+        T[:3, 3] += [v * dt for v in v_est]
+        dt_obj = t_touch - float(r["capture_time"])
+        moved = []
+        for o in objects:
+            Tb = [list(row) for row in o["T_base_obj"]]
+            for i in range(3):
+                Tb[i][3] += self.belt[i] * dt_obj
+            moved.append({**o, "T_base_obj": Tb})
+        return T, moved, late
 
     def run(self, *, max_picks: int | None = None, idle_s: float = 2.0) -> dict:
         """Pick until every truth frame is handled, ``max_picks``, or ``idle_s`` of NO_PICK.
@@ -215,7 +259,9 @@ class RobotSim:
         Returns:
             dict: ``picks`` (log entries), ``n_picked``, ``n_missed``, ``no_picks``,
             ``success_rate`` (picked / picks), ``anomalies`` (protocol violations seen),
-            ``duplicates`` (pick ids or frames served twice).
+            ``duplicates`` (pick ids, or frames / (frame, object) pairs, served twice),
+            ``purity`` (paper among the picked objects whose truth has a ``paper`` flag;
+            None without any).
         """
         self.connect()
         handled: set[str] = set()
@@ -242,8 +288,8 @@ class RobotSim:
                 time.sleep(0.02)
             if e.get("frame") is not None:
                 handled.add(str(e["frame"]))
-            if self.truth and set(self.truth) <= handled:
-                break
+            if self.truth and set(self.truth) <= handled and e.get("frame") is None:
+                break  # every frame handled and nothing queued
             if max_picks is not None and len(picks) >= max_picks:
                 break
             try:
@@ -255,11 +301,12 @@ class RobotSim:
                 self.connect()
         self.close()
         ids = [p["pick_id"] for p in picks]
-        frames = [str(p["frame"]) for p in picks] + [str(p["frame"]) for p in no_picks]
+        served = [_served(p) for p in picks] + [_served(p) for p in no_picks]
         dup = sorted(
-            {i for i in ids if ids.count(i) > 1} | {f for f in frames if frames.count(f) > 1}
+            {i for i in ids if ids.count(i) > 1} | {f for f in served if served.count(f) > 1}
         )
         n_ok = sum(p["outcome"] == "picked" for p in picks)
+        paper = [p["paper"] for p in picks if p["outcome"] == "picked" and "paper" in p]
         return {
             "picks": picks,
             "no_picks": no_picks,
@@ -268,4 +315,10 @@ class RobotSim:
             "success_rate": n_ok / len(picks) if picks else None,
             "anomalies": self.anomalies,
             "duplicates": dup,
+            "purity": sum(paper) / len(paper) if paper else None,
         }
+
+
+def _served(e: dict) -> str:
+    """What one PICK / NO_PICK served: its frame, or frame/object for a multi-pick frame."""
+    return f"{e['frame']}" if e.get("object") is None else f"{e['frame']}/{e['object']}"

@@ -1,0 +1,420 @@
+"""The runtime's ``sorting`` pipeline: paper 003's recycling line in numpy + OpenCV.
+
+One colour pair of the fixed cameras over the belt -> every object on it, classified, and a
+pick for each one the line should take. The segmentation is ``binjax.vision.object_masks``
+(the code the experiment runs); the arithmetic after it is written here in numpy, step for
+step as the JAX functions of ``binjax.experiments.faibish``: the epipolar pairing
+(``binjax.recycle.pair_objects``), the centroid stereo (``centroid_stereo``) as the seed of
+binjax's plane-centroid stereo (``plane_centroid_stereo``), the yaw on the belt plane
+(``hough_orientation`` then ``yaw_on_plane``), the 11 features (``binjax.texture.
+object_features``) with the mean CIE Lab colour, Fisher's discriminant and the decision cost
+(``binjax.classify.decide``) and the gripper's cells (``choose_cells``).
+``tests/test_sorting_runtime.py`` holds the results to the JAX path's.
+
+An object is picked when Fisher calls it a paper grade with a cost >= ``cost_threshold``
+(the paper's 1.2) and at least one cell can hold it. Every other object is reported with its
+reason and never picked: non-paper, a class the model does not know (non-finite features),
+an uncertain object (cost below the threshold: the paper sends it to the ultrasonic probe,
+which this runtime does not drive), an object no cell can hold, or one whose left blob has no
+right blob. Picks come most-downstream first (the one leaving the camera's view first).
+
+Bundle (``docs/bundle.md``): ``pipeline.config`` is ``{"segment": SegmentOptions fields,
+"levels": 16, "colour_features": bool, "cost_threshold": 1.2, "paper_labels": [...],
+"cell_mm": [a, b], "belt": {"velocity_m_s": [vx, vy, vz], "lead_s": s}}``; ``weights.npz``
+holds ``reference_left`` / ``reference_right`` (the empty belt, (H, W, 3) uint8, BGR) and the
+discriminant ``lda_classes`` (K,), ``lda_coef`` (K, d), ``lda_intercept`` (K,),
+``lda_scalings`` (d, m), ``lda_means`` (K, d). The images are BGR as ``cv2.imread`` reads them.
+"""
+
+import math
+
+import cv2
+import numpy as np
+
+from ..base import LEVELS, T_from_rt, invert_T, tool_pose
+from ..errors import InputError
+from ..vision import SegmentOptions, hough_orientation, object_masks
+from ._camera_np import CameraNP
+
+UNKNOWN = -1
+PAIR_MAX_PX = 15.0  # binjax.recycle.pair_objects: epipolar distance
+PAIR_AREA_RATIO = 2.0
+ANGLES_RC = ((0, 1), (1, 1), (1, 0), (1, -1))  # (dr, dc) of 0, 45, 90, 135 deg, skimage's
+BUCKET = 32  # binjax.texture.object_features' crop bucket (it does not change the values)
+_STD_EPS = 1e-15  # binjax.texture._glcm._STD_EPS
+WEIGHT_NAMES = ("lda_classes", "lda_coef", "lda_intercept", "lda_scalings", "lda_means")
+
+
+# ------------------------------------------------------------------ cameras in the base frame
+class BaseCamera:
+    """A bundle camera placed in the robot base frame (numpy float64).
+
+    Fields: ``cam`` (CameraNP), ``T_cam_base`` (4, 4), ``C`` (3,) centre and ``R_base_cam``
+    (3, 3) in the base frame, ``P`` (3, 4) the pinhole projection of base points (px).
+    """
+
+    def __init__(self, cam: CameraNP, T_base_cam: np.ndarray):
+        self.cam = cam
+        self.T_cam_base = invert_T(T_base_cam)
+        self.C = np.asarray(T_base_cam[:3, 3], np.float64)
+        self.R_base_cam = np.asarray(T_base_cam[:3, :3], np.float64)
+        self.P = cam.K @ self.T_cam_base[:3]
+
+    def normalised(self, q) -> np.ndarray:
+        """(n, 3) undistorted rays ``(x / z, y / z, 1)`` of (n, 2) pixels, camera frame."""
+        q = np.asarray(q, np.float64).reshape(-1, 1, 2)
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
+        xy = cv2.undistortPoints(q, self.cam.K, self.cam.dist, criteria=crit).reshape(-1, 2)
+        return np.concatenate([xy, np.ones((len(xy), 1))], axis=1)
+
+    def pinhole(self, q) -> np.ndarray:
+        """(n, 2) px: the pinhole image of the rays of (n, 2) distorted pixels."""
+        m = self.normalised(q)
+        K = self.cam.K
+        return np.stack([K[0, 0] * m[:, 0] + K[0, 2], K[1, 1] * m[:, 1] + K[1, 2]], -1)
+
+
+def base_cameras(cameras, T_base_cam0) -> list[BaseCamera]:
+    """The bundle's two cameras in the base frame (camera k at ``T_base_cam0 T_cam0_camk``)."""
+    T0 = np.asarray(T_base_cam0, np.float64)
+    R0 = T_from_rt(cameras[0].rt_cam_ref)
+    out = []
+    for c in cameras[:2]:
+        T_cam_cam0 = T_from_rt(c.rt_cam_ref) @ invert_T(R0)
+        out.append(BaseCamera(c, T0 @ invert_T(T_cam_cam0)))
+    return out
+
+
+def fundamental_np(c0: BaseCamera, c1: BaseCamera) -> np.ndarray:
+    """F of the two pinhole cameras: ``x_1^T F x_0 = 0`` (``binjax.recycle.
+    fundamental_matrix``)."""
+    C0 = np.linalg.svd(c0.P)[2][-1]
+    e1 = c1.P @ C0
+    ex = np.array([[0, -e1[2], e1[1]], [e1[2], 0, -e1[0]], [-e1[1], e1[0], 0]])
+    return ex @ c1.P @ np.linalg.pinv(c0.P)
+
+
+def pair_np(om_l, om_r, cams, F) -> list[tuple[int, int]]:
+    """``binjax.recycle.pair_objects`` in numpy: (left label, right label) pairs."""
+    cl = cams[0].pinhole(om_l.centroids) if om_l.n else np.zeros((0, 2))
+    cr = cams[1].pinhole(om_r.centroids) if om_r.n else np.zeros((0, 2))
+    pairs, used = [], set()
+    for i in range(om_l.n):
+        line = F @ np.array([*cl[i], 1.0])
+        d = np.abs(cr @ line[:2] + line[2]) / np.hypot(*line[:2])
+        ratio = np.asarray(om_r.areas, np.float64) / float(om_l.areas[i])
+        ok = (d < PAIR_MAX_PX) & (ratio > 1.0 / PAIR_AREA_RATIO) & (ratio < PAIR_AREA_RATIO)
+        for j in np.argsort(d):
+            if ok[j] and j not in used:
+                pairs.append((i + 1, int(j) + 1))
+                used.add(int(j))
+                break
+    return pairs
+
+
+# ------------------------------------------------------------------ position and yaw
+def centroid_stereo_np(P0, P1, c0, c1) -> np.ndarray:
+    """``binjax.recycle.centroid_stereo``: (X, Y, Z) of two centroids, ``pinv(A) b``."""
+    A, b = [], []
+    for P, c in ((P0, c0), (P1, c1)):
+        A += [c[0] * P[2, :3] - P[0, :3], c[1] * P[2, :3] - P[1, :3]]
+        b += [P[0, 3] - c[0] * P[2, 3], P[1, 3] - c[1] * P[2, 3]]
+    return np.linalg.pinv(np.asarray(A)) @ np.asarray(b)
+
+
+def _polygon_centroid(x, y) -> np.ndarray:
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    c = x * y1 - x1 * y
+    A = 0.5 * np.sum(c)
+    if abs(A) < 1e-18:
+        return np.array([np.mean(x), np.mean(y)])
+    return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
+
+
+def plane_centroid_np(cams, masks, z0: float, *, iterations: int = 4) -> np.ndarray:
+    """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m)."""
+    rays = []
+    for cam, m in zip(cams, masks, strict=True):
+        cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64)
+        rays.append((cam.C, cam.normalised(xy) @ cam.R_base_cam.T))
+    base = rays[1][0] - rays[0][0]
+    base = base / np.linalg.norm(base)
+
+    def centroids(Z):
+        out = []
+        for C, u in rays:
+            p = C + ((Z - C[2]) / u[:, 2])[:, None] * u
+            out.append(np.array([*_polygon_centroid(p[:, 0], p[:, 1]), Z]))
+        return out
+
+    def gap(Z):
+        a, b = centroids(Z)
+        return float((a - b)[:2] @ base[:2])
+
+    z_a, z_b = z0, z0 + 0.01
+    g_a, g_b = gap(z_a), gap(z_b)
+    for _ in range(iterations):
+        if g_b == g_a:
+            break
+        z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
+        g_a, g_b = g_b, gap(z_b)
+    a, b = centroids(z_b)
+    return 0.5 * (a + b)
+
+
+def moment_angle(mask: np.ndarray) -> float:
+    """The mask's second-moment major axis (rad, image axes; ``binjax.recycle.
+    moment_orientation``)."""
+    m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
+    return float(0.5 * np.arctan2(2 * m["mu11"], m["mu20"] - m["mu02"]))
+
+
+def yaw_np(cam: BaseCamera, c_px, theta: float, z_base: float) -> float:
+    """``binjax.recycle.yaw_on_plane``: an image direction as a yaw on the plane z = z_base."""
+    d = np.array([np.cos(theta), np.sin(theta)])
+    c_px = np.asarray(c_px, np.float64)
+    rays = cam.normalised(np.stack([c_px - 10.0 * d, c_px + 10.0 * d])) @ cam.R_base_cam.T
+    p = cam.C + ((z_base - cam.C[2]) / rays[:, 2])[:, None] * rays
+    return float(np.arctan2(*(p[1] - p[0])[[1, 0]]))
+
+
+# ------------------------------------------------------------------ features
+_PERIMETER_WEIGHTS = np.zeros(50, dtype=np.float64)
+_PERIMETER_WEIGHTS[[5, 7, 15, 17, 25, 27]] = 1.0
+_PERIMETER_WEIGHTS[[21, 33]] = math.sqrt(2.0)
+_PERIMETER_WEIGHTS[[13, 23]] = (1.0 + math.sqrt(2.0)) / 2.0
+
+
+def _shifted(x, dr: int, dc: int):
+    h, w = x.shape
+    p = np.pad(x, 1)
+    return p[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
+
+
+def shape_np(mask: np.ndarray) -> list[float]:
+    """``binjax.texture.shape_features``: area, perimeter (skimage's, 4-connectivity),
+    circularity ``4 pi A / P^2`` and ``A / P`` (px, px, 1, px)."""
+    m = np.asarray(mask, bool)
+    eroded = m.copy()
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        eroded &= _shifted(m, dr, dc)
+    border = (m & ~eroded).astype(np.int64)
+    code = border.copy()
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if (dr, dc) != (0, 0):
+                code += (2 if dr == 0 or dc == 0 else 10) * _shifted(border, dr, dc)
+    perimeter = float(np.bincount(code.reshape(-1), minlength=50)[:50] @ _PERIMETER_WEIGHTS)
+    area = float(m.sum())
+    if perimeter <= 0:
+        return [area, perimeter, 0.0, 0.0]
+    return [area, perimeter, 4.0 * math.pi * area / perimeter**2, area / perimeter]
+
+
+def glcm_paper_np(q: np.ndarray, mask: np.ndarray, levels: int) -> list[float]:
+    """Paper 003's seven texture features (``binjax.texture.glcm_features``' ``PAPER_FEATURES``,
+    the default exponents), each the mean over the four angles of the symmetric, normalised
+    GLCM at distance 1 of the masked pixels."""
+    h, w = q.shape
+    L = levels
+    g = np.arange(L, dtype=np.float64)
+    I, J = g[:, None], g[None, :]  # noqa: E741
+    absdiff = np.abs(I - J)
+    off = absdiff > 0
+    idm_w = np.where(off, 1.0 / np.where(off, absdiff, 1.0) ** 2, 0.0)
+    feats = []
+    for dr, dc in ANGLES_RC:
+        r0, r1, c0, c1 = max(0, -dr), min(h, h - dr), max(0, -dc), min(w, w - dc)
+        a, b = q[r0:r1, c0:c1], q[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        ok = mask[r0:r1, c0:c1] & mask[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        P = np.bincount((a[ok] * L + b[ok]).astype(np.int64), minlength=L * L)
+        P = P.reshape(L, L).astype(np.float64)
+        P = P + P.T
+        s = P.sum()
+        p = P / (s if s else 1.0)
+        asm = float(np.sum(p * p))
+        pos = p > 0
+        entropy = float(-np.sum(np.where(pos, p * np.log(np.where(pos, p, 1.0)), 0.0)))
+        mu = float(np.sum(I * p))
+        var = float(np.sum(p * (I - mu) ** 2))
+        std = math.sqrt(var)
+        corr = 1.0 if std < _STD_EPS else float(np.sum(p * (I - mu) * (J - mu))) / var
+        feats.append([
+            asm,
+            entropy,
+            float(np.sum(absdiff**2 * p)),
+            float(np.sum(idm_w * p)),
+            corr,
+            float(np.sum(p / (1.0 + absdiff))),
+            float(np.sum((I + J - 2.0 * mu) ** 2 * p)),
+        ])  # fmt: skip
+    return np.mean(np.asarray(feats), axis=0).tolist()
+
+
+def features_np(gray: np.ndarray, mask: np.ndarray, *, levels: int) -> np.ndarray:
+    """``binjax.texture.object_features``: (11,) float64, 4 shape then 7 texture features."""
+    rows, cols = np.nonzero(mask)
+    y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    q = np.zeros((y1 - y0 + 2, x1 - x0 + 2), np.int64)
+    m = np.zeros(q.shape, bool)
+    q[1:-1, 1:-1] = gray[y0:y1, x0:x1].astype(np.int64) * levels // LEVELS
+    m[1:-1, 1:-1] = mask[y0:y1, x0:x1]
+    return np.asarray(shape_np(m) + glcm_paper_np(q, m, levels))
+
+
+# ------------------------------------------------------------------ decision and gripper
+def decide_np(weights: dict, X: np.ndarray, threshold: float) -> tuple[int, float]:
+    """Fisher's label and the distance-ratio cost (``binjax.classify.decide``,
+    ``kind="distance"``); ``(UNKNOWN, nan)`` for a non-finite row."""
+    X = np.asarray(X, np.float64)
+    if not np.all(np.isfinite(X)):
+        return UNKNOWN, float("nan")
+    s = X @ weights["lda_coef"].T + weights["lda_intercept"]
+    c = int(np.argmax(s))
+    S = weights["lda_scalings"]
+    D = np.linalg.norm(X @ S - weights["lda_means"] @ S, axis=-1)
+    d_c = D[c]
+    rival = float(np.min(np.delete(D, c))) if D.size > 1 else math.inf
+    cost = rival / d_c if d_c > 0 else math.inf
+    return int(weights["lda_classes"][c]), float(cost)
+
+
+def cells_np(footprint_mm, cell_mm) -> tuple[list[bool], int]:
+    """``binjax.classify.choose_cells``: which of the 4 cells are on, and how many."""
+    f = np.asarray(footprint_mm, np.float64)
+    if not np.all(np.isfinite(f)):
+        return [False] * 4, 0
+    a, b = (float(v) for v in cell_mm)
+    L, W = float(np.max(f)), float(np.min(f))
+    four = L >= 2 * a and W >= 2 * b
+    row = not four and L >= 2 * a and W >= b
+    col = not four and not row and W >= 2 * b and L >= a
+    one = not (four or row or col) and L >= a and W >= b
+    on = [four or row or col or one, four or row, four or col, four]
+    return on, int(sum(on))
+
+
+# ------------------------------------------------------------------ the pipeline
+def check_sorting_bundle(config: dict, weights: dict, cameras, transforms) -> None:
+    """InputError naming what a ``sorting`` bundle lacks (before any image is read)."""
+    missing = [k for k in (*WEIGHT_NAMES, "reference_left", "reference_right") if k not in weights]
+    if missing:
+        raise InputError(f"pipeline kind 'sorting' needs weights {', '.join(missing)}")
+    if len(cameras) < 2 or "T_base_cam0" not in (transforms or {}):
+        raise InputError("pipeline kind 'sorting' needs two cameras and T_base_cam0 (fixed)")
+
+
+def _result(found: bool, reason, objects, first=None) -> dict:
+    out = {
+        "found": found,
+        "reason": reason,
+        "centroid_px": None,
+        "z_m": None,
+        "blob_area_px": 0,
+        "n_blobs": len(objects),
+        "angle_rad": None,
+        "features": [],
+        "objects": objects,
+        "objects_remaining": max(sum(o["pick"] for o in objects) - 1, 0),
+    }
+    if first is not None:
+        out.update({k: first[k] for k in ("centroid_px", "z_m", "blob_area_px", "angle_rad")})
+        out["T_base_tool"] = first["T_base_tool"]
+    return out
+
+
+def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict:
+    """Every object of one belt frame, classified, and the picks (module docstring).
+
+    Args:
+        left, right: (H, W, 3) uint8 BGR images of camera 0 and camera 1.
+        config, weights, cameras, transforms: the bundle's (module docstring).
+
+    Returns:
+        The Hema interface's dict for the first pick (``found``, ``reason``, ``centroid_px``,
+        ``z_m``, ``T_base_tool`` at the capture time, ...) and ``objects``: one dict per left
+        blob, most downstream first, with ``pick`` (bool), ``reason`` (None or why not),
+        ``label``, ``cost``, ``p_base_m`` (3,), ``yaw_rad``, ``footprint_mm``, ``cells``
+        (4 bools), ``T_base_tool`` ((4, 4) list at the capture time, or None).
+    """
+    check_sorting_bundle(config, weights, cameras, transforms)
+    for name, img in (("left", left), ("right", right)):
+        if img.ndim != 3 or img.shape[2] != 3:
+            raise InputError(
+                f"the {name} image must be a colour (H, W, 3) BGR image for the sorting pipeline"
+            )
+    seg = SegmentOptions(**{k: tuple(v) if isinstance(v, list) else v
+                            for k, v in config.get("segment", {}).items()})  # fmt: skip
+    om = [
+        object_masks(img, weights[f"reference_{side}"], options=seg)
+        for img, side in ((left, "left"), (right, "right"))
+    ]
+    cams = base_cameras(cameras, transforms["T_base_cam0"])
+    pairs = dict(pair_np(om[0], om[1], cams, fundamental_np(*cams)))
+    levels = int(config.get("levels", 16))
+    thr = float(config.get("cost_threshold", 1.2))
+    paper = set(int(v) for v in config.get("paper_labels", (0, 1, 2, 3)))
+    cell_mm = config.get("cell_mm", (60.0, 60.0))
+    v = np.asarray(config.get("belt", {}).get("velocity_m_s", (0.0, 0.0, 0.0)), np.float64)
+    gray = np.mean(left, axis=2).round().astype(np.uint8)
+    lab = (
+        cv2.cvtColor(left, cv2.COLOR_BGR2Lab).astype(np.float64)
+        if config.get("colour_features", True)
+        else None
+    )
+    objects = []
+    for a in range(1, om[0].n + 1):
+        ml = om[0].labels == a
+        o = {"pick": False, "reason": None, "label": UNKNOWN, "cost": None, "p_base_m": None,
+             "yaw_rad": None, "footprint_mm": None, "cells": [False] * 4, "T_base_tool": None,
+             "centroid_px": om[0].centroids[a - 1].tolist(),
+             "blob_area_px": int(om[0].areas[a - 1])}  # fmt: skip
+        objects.append(o)
+        b = pairs.get(a)
+        if b is None:
+            o["reason"] = "not_found: no right-image blob on this object's epipolar line"
+            continue
+        mr = om[1].labels == b
+        cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
+        z0 = float(centroid_stereo_np(cams[0].P, cams[1].P, cl, cr)[2])
+        p = plane_centroid_np(cams, (ml, mr), z0)
+        try:
+            theta = hough_orientation(ml)
+        except InputError:
+            theta = moment_angle(ml)
+        yaw = yaw_np(cams[0], cl, theta, float(p[2]))
+        rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
+        z_cam = (cams[0].T_cam_base[:3, :3] @ p + cams[0].T_cam_base[:3, 3])[2]
+        px_m = z_cam / np.mean(cameras[0].intrinsics[:2])
+        foot = np.sort(rect[1])[::-1] * 1e3 * px_m
+        X = features_np(gray, ml, levels=levels)
+        if lab is not None:
+            X = np.concatenate([X, lab[ml].mean(axis=0)])
+        label, cost = decide_np(weights, X, thr)
+        on, n_cells = cells_np(foot, cell_mm)
+        T = tool_pose(p, (yaw + math.pi / 2) % math.pi - math.pi / 2)
+        o.update(label=label, cost=cost, p_base_m=p.tolist(), yaw_rad=yaw, cells=on,
+                 footprint_mm=foot.tolist(), T_base_tool=T.tolist(), z_m=float(z_cam),
+                 angle_rad=float(theta))  # fmt: skip
+        if label == UNKNOWN:
+            o["reason"] = "unknown_class: a feature is not finite; left on the belt"
+        elif label not in paper:
+            o["reason"] = f"non_paper: class {label}; left on the belt"
+        elif not cost >= thr:
+            o["reason"] = (
+                f"uncertain_class: cost {cost:.2f} < {thr:g} (the ultrasonic test decides;"
+                " this runtime drives no probe)"
+            )
+        elif n_cells == 0:
+            o["reason"] = f"too_small: footprint {foot[0]:.0f} x {foot[1]:.0f} mm fits no cell"
+        else:
+            o["pick"] = True
+    vn = v / np.linalg.norm(v) if np.linalg.norm(v) > 0 else np.zeros(3)
+    objects.sort(key=lambda o: -(np.asarray(o["p_base_m"]) @ vn) if o["p_base_m"] else math.inf)
+    picks = [o for o in objects if o["pick"]]
+    if not om[0].n:
+        return _result(False, "empty belt: no object in the left image", objects)
+    if not picks:
+        return _result(False, f"no object to pick among {len(objects)}", objects)
+    return _result(True, None, objects, picks[0])
