@@ -91,6 +91,18 @@ def synth_capture(tmp_path_factory):
     return get
 
 
+@pytest.fixture(scope="session")
+def faibish_quick():
+    """``binjax.experiments.faibish.run(QUICK, key 0)``, once per session: its claims tests
+    (tests/test_faibish.py) and the line served end to end (tests/test_sorting_runtime.py,
+    the same xdist group) read the same run."""
+    import jax
+
+    from binjax.experiments import faibish
+
+    return faibish.run(faibish.QUICK, key=jax.random.key(0), progress=False)
+
+
 @pytest.fixture
 def realdata() -> Path:
     """The shared real-data folder (``<repo>/../shared/realdata``); skips the test if absent."""

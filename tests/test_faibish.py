@@ -126,8 +126,8 @@ def test_delay_window_holds_paper_and_no_nonpaper():
 
 
 @pytest.fixture(scope="module")
-def quick():
-    return F.run(F.QUICK, key=jax.random.key(0), progress=False)
+def quick(faibish_quick):
+    return faibish_quick
 
 
 def test_quick_claims_hold(quick):

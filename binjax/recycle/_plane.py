@@ -115,6 +115,10 @@ def _outline_rays(cam: CameraModel, mask):
     return C, _normalised(cam, xy) @ R.T
 
 
+#: the secant steps stop once the two plane centroids are this close (m)
+GAP_TOL_M = 1e-12
+
+
 def _polygon_centroid(x, y) -> np.ndarray:
     """Area centroid of a closed polygon (shoelace)."""
     x1, y1 = np.roll(x, -1), np.roll(y, -1)
@@ -159,8 +163,8 @@ def plane_centroid_stereo(cams, masks, z0: float, *, iterations: int = 4) -> np.
     z_a, z_b = z0, z0 + 0.01
     g_a, g_b = gap(z_a), gap(z_b)
     for _ in range(iterations):
-        if g_b == g_a:
-            break
+        if g_b == g_a or abs(g_b) <= GAP_TOL_M:  # converged: a step on rounding noise
+            break  # would divide noise by noise and throw Z anywhere
         z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
         g_a, g_b = g_b, gap(z_b)
     a, b = centroids(z_b)

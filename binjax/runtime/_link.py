@@ -497,7 +497,9 @@ class PickServer:
             except JournalError as err:
                 return _journal_error(seq, err)
             if r["type"] == "NO_PICK":
-                return {**head, "type": "NO_PICK", "reason": r["reason"], "frame": r["frame"]}
+                extra = {"object": r["object"]} if r.get("object") is not None else {}
+                return {**head, "type": "NO_PICK", "reason": r["reason"], "frame": r["frame"],
+                        **extra}  # fmt: skip
             rec = r["record"]
             return {
                 **head,

@@ -197,7 +197,8 @@ class RobotSim:
             if again != r:
                 self.anomalies.append(f"repeated seq {r['seq']} got a different reply")
         if r.get("type") == "NO_PICK":
-            return {"type": "NO_PICK", "frame": r.get("frame"), "reason": r.get("reason")}
+            return {"type": "NO_PICK", "frame": r.get("frame"), "reason": r.get("reason"),
+                    "pick_object": r.get("object")}  # fmt: skip
         if r.get("type") != "PICK":
             self.anomalies.append(f"PICK_REQUEST got {r}")
             return {"type": r.get("type"), "frame": None}
@@ -210,9 +211,11 @@ class RobotSim:
         T = pose_from_wire(r["pose"], r["pose_format"])
         frame = r.get("frame")
         objects = self.truth.get(str(frame))
-        late = False
+        late, track = False, {}
         if self.belt is not None and objects is not None:
-            T, objects, late = self._on_belt(r, T, objects)
+            T, objects, late, t_touch = self._on_belt(r, T, objects)
+            track = {"t_touch": t_touch, "pose_time": r.get("pose_time"),
+                     "capture_time": r["capture_time"]}  # fmt: skip
         if late:
             ok, detail = False, {"object": None, "z_err_m": None, "outcome": "too_late"}
         else:
@@ -228,10 +231,11 @@ class RobotSim:
         return {
             "type": "PICK",
             "frame": frame,
-            "object": r.get("object"),
+            "pick_object": r.get("object"),
             "pick_id": r["pick_id"],
             "outcome": outcome,
             "pose": r["pose"],
+            **track,
             **detail,
         }
 
@@ -251,7 +255,7 @@ class RobotSim:
             for i in range(3):
                 Tb[i][3] += self.belt[i] * dt_obj
             moved.append({**o, "T_base_obj": Tb})
-        return T, moved, late
+        return T, moved, late, t_touch
 
     def run(self, *, max_picks: int | None = None, idle_s: float = 2.0) -> dict:
         """Pick until every truth frame is handled, ``max_picks``, or ``idle_s`` of NO_PICK.
@@ -321,4 +325,5 @@ class RobotSim:
 
 def _served(e: dict) -> str:
     """What one PICK / NO_PICK served: its frame, or frame/object for a multi-pick frame."""
-    return f"{e['frame']}" if e.get("object") is None else f"{e['frame']}/{e['object']}"
+    k = e.get("pick_object")
+    return f"{e['frame']}" if k is None else f"{e['frame']}/{k}"

@@ -115,17 +115,18 @@ class PickService:
             frame = rec.get("frame")
             now = time.time()
             age = now - float(rec.get("capture_time", now))
+            obj = {"object": rec["object"]} if rec.get("object") is not None else {}
             if not rec.get("ok"):
                 self._write("no_pick", robot, frame, reason=rec.get("reason"), commit=False)
-                return {"type": "NO_PICK", "reason": rec.get("reason"), "frame": frame}
+                return {"type": "NO_PICK", "reason": rec.get("reason"), "frame": frame, **obj}
             if not age <= self.max_age_s:
                 reason = f"stale_image: age {age:.3f} s > max_age_s {self.max_age_s:g} s"
                 self._write("no_pick", robot, frame, reason=reason, commit=False)
-                return {"type": "NO_PICK", "reason": reason, "frame": frame}
+                return {"type": "NO_PICK", "reason": reason, "frame": frame, **obj}
             if rec.get("valid_until") is not None and now > rec["valid_until"]:
                 reason = "left_envelope: the belt carried the object out of the envelope"
                 self._write("no_pick", robot, frame, reason=reason, commit=False)
-                return {"type": "NO_PICK", "reason": reason, "frame": frame}
+                return {"type": "NO_PICK", "reason": reason, "frame": frame, **obj}
             self.count += 1
             pick_id = f"{self.prefix}-{self.count:06d}"
             T = np.asarray(rec["T_base_tool"], dtype=np.float64)

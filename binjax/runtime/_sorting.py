@@ -15,8 +15,9 @@ An object is picked when Fisher calls it a paper grade with a cost >= ``cost_thr
 (the paper's 1.2) and at least one cell can hold it. Every other object is reported with its
 reason and never picked: non-paper, a class the model does not know (non-finite features),
 an uncertain object (cost below the threshold: the paper sends it to the ultrasonic probe,
-which this runtime does not drive), an object no cell can hold, or one whose left blob has no
-right blob. Picks come most-downstream first (the one leaving the camera's view first).
+which this runtime does not drive), an object no cell can hold, one whose left blob has no
+right blob, or one that crosses an image border (its outline is cut, so its plane centroid
+is not the face's). Picks come most-downstream first (the one leaving the camera's view first).
 
 Bundle (``docs/bundle.md``): ``pipeline.config`` is ``{"segment": SegmentOptions fields,
 "levels": 16, "colour_features": bool, "cost_threshold": 1.2, "paper_labels": [...],
@@ -122,6 +123,10 @@ def centroid_stereo_np(P0, P1, c0, c1) -> np.ndarray:
     return np.linalg.pinv(np.asarray(A)) @ np.asarray(b)
 
 
+#: the secant steps stop once the two plane centroids are this close (m)
+GAP_TOL_M = 1e-12
+
+
 def _polygon_centroid(x, y) -> np.ndarray:
     x1, y1 = np.roll(x, -1), np.roll(y, -1)
     c = x * y1 - x1 * y
@@ -155,8 +160,8 @@ def plane_centroid_np(cams, masks, z0: float, *, iterations: int = 4) -> np.ndar
     z_a, z_b = z0, z0 + 0.01
     g_a, g_b = gap(z_a), gap(z_b)
     for _ in range(iterations):
-        if g_b == g_a:
-            break
+        if g_b == g_a or abs(g_b) <= GAP_TOL_M:  # converged: a step on rounding noise
+            break  # would divide noise by noise and throw Z anywhere
         z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
         g_a, g_b = g_b, gap(z_b)
     a, b = centroids(z_b)
@@ -305,6 +310,14 @@ def check_sorting_bundle(config: dict, weights: dict, cameras, transforms) -> No
         raise InputError("pipeline kind 'sorting' needs two cameras and T_base_cam0 (fixed)")
 
 
+def _cut(om, label: int) -> bool:
+    """Whether object ``label``'s box touches the image border (``binjax.experiments.
+    faibish._export``' rule: such an outline is cut, and its centroid is not the face's)."""
+    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
+    h, w = om.labels.shape
+    return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h
+
+
 def _result(found: bool, reason, objects, first=None) -> dict:
     out = {
         "found": found,
@@ -374,6 +387,9 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
         b = pairs.get(a)
         if b is None:
             o["reason"] = "not_found: no right-image blob on this object's epipolar line"
+            continue
+        if _cut(om[0], a) or _cut(om[1], b):
+            o["reason"] = "partial: the object crosses an image border (its outline is cut)"
             continue
         mr = om[1].labels == b
         cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]

@@ -88,6 +88,7 @@ from ._config import QUICK as QUICK
 from ._config import SMOKE as SMOKE
 from ._config import Config as Config
 from ._config import check_config as check_config
+from ._export import run_files
 from ._figures import _figure, _frame_figure
 from ._observe import observe as observe
 
@@ -468,10 +469,12 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         },
         "wall_s": elapsed,
     }
+    files = run_files(jax.random.fold_in(key, 9), cfg, cal, lda_bj, test, ot["references"])
     return ExperimentResult(
         name=NAME,
         markdown="\n".join(md),
         figures={"frame": _frame_figure(ot["first"]), "classes_positions": fig},
         results=results,
         metrics=metrics,
+        run_files=files,
     )

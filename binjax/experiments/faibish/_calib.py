@@ -38,7 +38,8 @@ def _perturb(T: np.ndarray, mm: float, deg: float, rng) -> np.ndarray:
 
 def calibrate_cube(cfg: Config, key, *, progress: bool = True) -> dict:
     """Cube views -> Tsai per camera (paper), the binjax rig and hand-eye, the true rig and
-    the hand-measured ablation; every camera pair with ``rt_cam_ref`` in the base frame."""
+    the hand-measured ablation; ``chains``: every camera pair with ``rt_cam_ref`` in the base
+    frame; ``cameras`` / ``T_base_cam0``: binjax's rig (camera 0 the reference) and hand-eye."""
     true_rig = rig("faibish")
     k_cap, k_meas = jax.random.split(key)
     cap = synth_calib_capture(
@@ -130,6 +131,8 @@ def calibrate_cube(cfg: Config, key, *, progress: bool = True) -> dict:
     ]
     return {
         "chains": chains,
+        "cameras": tuple(cal.cameras),  # the rig: camera 0 the reference
+        "T_base_cam0": T_bj,
         "report": {
             "views": n_v,
             "points_seen": seen.sum(axis=(1, 2)).tolist(),

@@ -61,7 +61,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     Returns per object (NaN / -1 where it was not found): features (n, 11), mean CIE Lab
     colour of the left image's object pixels (n, 3; OpenCV's 8-bit Lab), positions per
     method (n, 3) base m, yaw error (rad), the estimated footprint (mm), the truth, and the
-    timing of the per-frame stages (s)."""
+    timing of the per-frame stages (s), and the two empty-belt ``references`` (RGB)."""
     r = rig("faibish")
     k_ref, k_lay, k_img = jax.random.split(key, 3)
     refs = [_render(k, _empty_scene(), r, cfg)[0] for k in jax.random.split(k_ref, cfg.n_reference)]
@@ -101,7 +101,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         if fi == 0:
             first = {"image": images[0], "objects": om[0], "reference": ref[0]}
         gray = np.mean(images[0], axis=2).round().astype(np.uint8)
-        lab = cv2.cvtColor(images[0], cv2.COLOR_RGB2Lab).astype(np.float64)
+        lab = cv2.cvtColor(images[0], cv2.COLOR_RGB2Lab).astype(np.float64)  # the render: RGB
         tp = to = tf = 0.0
         for a, b in pairs:
             ml = om[0].labels == a
@@ -115,29 +115,26 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
                 split_or_merged += 1
                 continue
             found[i] = True
-            s0 = time.perf_counter()
             cl, cr = np.asarray(om[0].centroids[a - 1]), np.asarray(om[1].centroids[b - 1])
+            s0 = time.perf_counter()
             pos["paper"][i] = np.asarray(_stereo(*P["binjax"], cl, cr))
             pos["measured"][i] = np.asarray(_stereo(*P["measured"], cl, cr))
-            pair_masks = (om[0].labels == a, om[1].labels == b)
             z0 = float(pos["paper"][i][2])  # the secant steps start at the paper's height
-            pos["binjax"][i] = plane_centroid_stereo(cams, pair_masks, z0)
-            s1 = time.perf_counter()
-            try:
-                theta = float(hough_orientation(ml))
-            except InputError:  # no straight edge (a ragged or tiny blob): the moments' axis
-                theta = float(moment_orientation(ml))
-                n_moment += 1
+            d = describe_object(cams, om, a, b, gray, lab, levels=cfg.levels, z0=z0)
+            pos["binjax"][i] = d["p_base"]
+            n_moment += d["moment"]
             for m in ("binjax", "measured"):
-                yaw = yaw_on_plane(chains[m][0], cl, theta, pos["binjax"][i][2])
+                yaw = (
+                    d["yaw"]
+                    if m == "binjax"
+                    else yaw_on_plane(chains[m][0], cl, d["theta"], d["p_base"][2])
+                )
                 yaw_err[m][i] = _angle_diff(yaw, true_yaw[i])
-            rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
-            footprint[i] = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], pos["binjax"][i])
-            s2 = time.perf_counter()
-            feats[i] = np.asarray(object_features(gray, ml, levels=cfg.levels))
-            colour[i] = lab[ml].mean(axis=0)
-            s3 = time.perf_counter()
-            tp, to, tf = tp + s1 - s0, to + s2 - s1, tf + s3 - s2
+            footprint[i], feats[i], colour[i] = d["footprint_mm"], d["features"], d["colour"]
+            t = d["times"]
+            tp = tp + t["position"] + time.perf_counter() - s0 - sum(t.values())
+            to, tf = to + t["orient"], tf + t["features"]
+            pair_masks = (om[0].labels == a, om[1].labels == b)
             # the true chain (a diagnosis row, not timed)
             pos["truth"][i] = plane_centroid_stereo(chains["truth"], pair_masks, z0)
         for name, v in (
@@ -163,10 +160,50 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         "occupied_subframes": np.asarray(n_sub),
         "n_frames": len(frames),
         "first": first,
+        "references": ref,
     }
 
 
 _stereo = jax.jit(centroid_stereo)
+
+
+def describe_object(cams, om, a: int, b: int, gray, lab, *, levels: int, z0: float) -> dict:
+    """binjax's view of one paired object: the plane-centroid position, the orientation, the
+    footprint and the features (the steps the runtime's ``sorting`` kind repeats in numpy).
+
+    Args:
+        cams: (left, right) CameraModel with ``rt_cam_ref`` in the base frame.
+        om: the two images' ObjectMasks; a, b: the left and right labels of the object.
+        gray: (H, W) uint8 left gray (mean of the channels); lab: (H, W, 3) float64 CIE Lab.
+        levels: GLCM levels. z0: the secant steps' first height (m, base).
+
+    Returns:
+        dict ``p_base`` (3,) m, ``theta`` (image rad), ``yaw`` (base rad, modulo pi),
+        ``moment`` (the moments' axis was used), ``footprint_mm`` (2,), ``features`` (11,),
+        ``colour`` (3,) and the stage ``times`` (s).
+    """
+    ml, mr = om[0].labels == a, om[1].labels == b
+    cl = np.asarray(om[0].centroids[a - 1])
+    s0 = time.perf_counter()
+    p = plane_centroid_stereo(cams, (ml, mr), z0)
+    s1 = time.perf_counter()
+    moment = False
+    try:
+        theta = float(hough_orientation(ml))
+    except InputError:  # no straight edge (a ragged or tiny blob): the moments' axis
+        theta, moment = float(moment_orientation(ml)), True
+    yaw = yaw_on_plane(cams[0], cl, theta, p[2])
+    rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
+    foot = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], p)
+    s2 = time.perf_counter()
+    feats = np.asarray(object_features(gray, ml, levels=levels))
+    colour = lab[ml].mean(axis=0)
+    s3 = time.perf_counter()
+    return {
+        "p_base": p, "theta": theta, "yaw": yaw, "moment": moment, "footprint_mm": foot,
+        "features": feats, "colour": colour,
+        "times": {"position": s1 - s0, "orient": s2 - s1, "features": s3 - s2},
+    }  # fmt: skip
 
 
 def _px_size_m(cam: CameraModel, p_base) -> float:

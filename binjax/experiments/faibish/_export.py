@@ -1,0 +1,244 @@
+"""The faibish run directory: what ``binjax export --from`` turns into a ``sorting`` bundle,
+and belt frames with their truth for ``binjax serve`` + ``binjax robot-sim --belt``.
+
+``run_files`` returns the files (name -> writer) of ``OUT/faibish/``: the calibrated rig
+(``camera-K.cameramodel``, camera 0 the reference), ``export.json`` (pipeline kind
+``sorting``: the segmentation options, binjax's Fisher + colour decision, the belt velocity
+and the lead from capture to pick; the eye-to-hand ``T_base_cam0`` from the cube; the pick
+zone on the belt as the envelope), ``weights.npz`` (the empty-belt references and the
+discriminant), a golden colour pair with the JAX pipeline's first pick on it (``sort_frame``,
+the reference the runtime's numpy twin is held to), and ``frames/``: held-out belt frames
+(``NNNN-left.png`` / ``NNNN-right.png``, BGR) with ``truth.json`` (every object's pose, size,
+class and whether it is paper).
+
+``sort_frame`` is the JAX path of one frame, object for object as the runtime's
+``binjax.runtime._sorting.sorting_locate``: the same segmentation (``binjax.vision``), the
+pairing, ``centroid_stereo`` then ``describe_object`` (plane-centroid stereo, orientation,
+footprint, features), ``decide`` and ``choose_cells``.
+"""
+
+import io
+import json
+import math
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ...base import tool_pose
+from ...classify import ALPHA, UNKNOWN, choose_cells, decide
+from ...recycle import (
+    SegmentOptions,
+    centroid_stereo,
+    fundamental_matrix,
+    object_masks,
+    pair_objects,
+    projection_matrix,
+)
+from ...synth import PAPER_LABELS, SORT_CLASSES, belt_003, sort_frames
+from .._hema_export import png_bytes
+from ._config import Config
+from ._observe import _render, describe_object
+
+#: the pick zone on the belt (m, belt frame: x along the motion, from the cameras' centre
+#: line): a pick must lie in it, so a tracked object is not chased past the arm's reach
+PICK_ZONE_M = ((-0.35, -0.30, 0.0), (0.45, 0.30, 0.08))
+APPROACH_HEIGHT_M = 0.10
+MAX_AGE_S = 30.0  # the belt's own limit (valid_until) is the one that binds
+
+
+def segment_options(cfg: Config) -> SegmentOptions:
+    """The segmentation every row of the experiment and the runtime use."""
+    return SegmentOptions(close_px=cfg.close_px, fill_holes=cfg.fill_holes)
+
+
+def belt_velocity(cfg: Config) -> np.ndarray:
+    """(3,) the belt's velocity (m/s, base frame): ``belt_speed_m_s`` along its x axis."""
+    return cfg.belt_speed_m_s * np.asarray(belt_003().T, np.float64)[:3, 0]
+
+
+_stereo = jax.jit(centroid_stereo)
+
+
+def _cut(om, label: int) -> bool:
+    """Whether object ``label``'s box touches the image border: its outline is cut, and the
+    plane centroid of a cut outline is not the face's (it is not located, never picked)."""
+    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
+    h, w = om.labels.shape
+    return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h
+
+
+def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
+    """Every left blob of one frame, classified, most downstream first (JAX path).
+
+    Args:
+        images_bgr, refs_bgr: (left, right) (H, W, 3) uint8 BGR frames and references.
+        cams: (left, right) CameraModel with ``rt_cam_ref`` in the base frame.
+        lda: the LDA over the 11 features + mean Lab colour (binjax's row).
+        cfg: the experiment's config.
+
+    Returns:
+        list of dicts ``pick``, ``label``, ``cost``, ``p_base_m``, ``yaw_rad``,
+        ``footprint_mm``, ``cells``, ``T_base_tool`` (None for an unpaired blob).
+    """
+    seg = segment_options(cfg)
+    om = [object_masks(images_bgr[c], refs_bgr[c], options=seg) for c in range(2)]
+    pairs = dict(pair_objects(om[0], om[1], cams, fundamental_matrix(cams)))
+    P = [projection_matrix(c) for c in cams]
+    gray = np.mean(images_bgr[0], axis=2).round().astype(np.uint8)
+    lab = cv2.cvtColor(images_bgr[0], cv2.COLOR_BGR2Lab).astype(np.float64)
+    v = belt_velocity(cfg)
+    out = []
+    for a in range(1, om[0].n + 1):
+        b = pairs.get(a)
+        if b is None or _cut(om[0], a) or _cut(om[1], b):  # unpaired, or an outline cut
+            out.append({"pick": False, "label": UNKNOWN, "p_base_m": None, "T_base_tool": None})
+            continue
+        cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
+        z0 = float(np.asarray(_stereo(*P, cl, cr))[2])
+        d = describe_object(cams, om, a, b, gray, lab, levels=cfg.levels, z0=z0)
+        X = np.concatenate([d["features"], d["colour"]])[None]
+        dec = decide(lda, X, threshold=cfg.cost_threshold)
+        label, cost = int(dec.label[0]), float(dec.cost[0])
+        cells = choose_cells(jnp.asarray(d["footprint_mm"]))
+        ok = (
+            label in PAPER_LABELS
+            and int(dec.behaviour[0]) != ALPHA
+            and int(cells.n_cells) > 0
+            and label != UNKNOWN
+        )
+        yaw = (d["yaw"] + math.pi / 2) % math.pi - math.pi / 2
+        out.append({
+            "pick": bool(ok), "label": label, "cost": cost,
+            "p_base_m": np.asarray(d["p_base"]).tolist(), "yaw_rad": float(d["yaw"]),
+            "footprint_mm": np.asarray(d["footprint_mm"]).tolist(),
+            "cells": np.asarray(cells.on).tolist(),
+            "T_base_tool": tool_pose(d["p_base"], yaw).tolist(),
+        })  # fmt: skip
+    vn = v / np.linalg.norm(v)
+    out.sort(key=lambda o: -(np.asarray(o["p_base_m"]) @ vn) if o["p_base_m"] else math.inf)
+    return out
+
+
+def pick_zone() -> dict:
+    """The envelope: ``PICK_ZONE_M`` on the belt, as a base-frame box."""
+    T = np.asarray(belt_003().T, np.float64)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    lo, hi = (np.asarray(c, float) for c in PICK_ZONE_M)
+    pts = (lo + corners * (hi - lo)) @ T[:3, :3].T + T[:3, 3]
+    return {
+        "frame": "base",
+        "box_min_m": pts.min(0).tolist(),
+        "box_max_m": pts.max(0).tolist(),
+        "approach_height_m": APPROACH_HEIGHT_M,
+        "max_age_s": MAX_AGE_S,
+    }
+
+
+def pipeline_config(cfg: Config, lead_s: float) -> dict:
+    """The runtime's ``sorting`` config (``binjax.runtime._sorting``' keys)."""
+    seg = segment_options(cfg)
+    return {
+        "segment": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(seg).items()},
+        "levels": cfg.levels,
+        "colour_features": True,
+        "cost_threshold": cfg.cost_threshold,
+        "paper_labels": [int(v) for v in PAPER_LABELS],
+        "classes": list(SORT_CLASSES),
+        "cell_mm": [60.0, 60.0],
+        "belt": {"velocity_m_s": belt_velocity(cfg).tolist(), "lead_s": float(lead_s)},
+    }
+
+
+def lda_weights(lda) -> dict:
+    """The discriminant's arrays the runtime reads (``binjax.runtime._sorting``)."""
+    m = lda.n_components
+    return {
+        "lda_classes": np.asarray(lda.classes, np.int64),
+        "lda_coef": np.asarray(lda.coef, np.float64),
+        "lda_intercept": np.asarray(lda.intercept, np.float64),
+        "lda_scalings": np.asarray(lda.scalings, np.float64)[:, :m],
+        "lda_means": np.asarray(lda.means, np.float64),
+    }
+
+
+def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: int = 4) -> dict:
+    """The run directory's files (name -> writer(path)) for binjax's Fisher + colour model.
+
+    Args:
+        key: PRNG key of the frames' layout and renders (frame 0 is the golden pair).
+        cfg: the experiment's config. cal: ``calibrate_cube``'s result.
+        lda: binjax's discriminant (11 features + Lab colour).
+        objects: the ``SortObjects`` the frames are drawn from (held-out objects).
+        refs_rgb: (left, right) the empty-belt references (RGB, as rendered).
+        n_frames: belt frames in ``frames/``.
+    """
+    from ...io import write_cameramodel
+    from ...synth import rig
+
+    k_lay, k_img = jax.random.split(key)
+    frames = sort_frames(k_lay, objects, per_frame=cfg.per_frame)[:n_frames]
+    r = rig("faibish")
+    belt_T = np.asarray(belt_003().T)
+    refs = [cv2.cvtColor(x, cv2.COLOR_RGB2BGR) for x in refs_rgb]
+    pairs, truth = [], []
+    for i, (fr, k) in enumerate(zip(frames, jax.random.split(k_img, len(frames)), strict=True)):
+        images, _ = _render(k, fr.scene, r, cfg)
+        pairs.append(tuple(cv2.cvtColor(images[c], cv2.COLOR_RGB2BGR) for c in (0, 1)))
+        T_base = belt_T @ fr.T_belt_obj
+        truth.append({
+            "name": f"{i:04d}",
+            "objects": [
+                {"id": int(j), "T_base_obj": T_base[s].tolist(),
+                 "size_m": np.asarray(objects.size_m[j], float).tolist(),
+                 "label": int(objects.label[j]), "material": str(objects.material[j]),
+                 "paper": bool(objects.paper[j])}
+                for s, j in enumerate(fr.index)
+            ],
+        })  # fmt: skip
+    cams = cal["chains"]["binjax"]
+    golden_objs = sort_frame(pairs[0], refs, cams, lda, cfg)
+    first = next((o for o in golden_objs if o["pick"]), None)
+    golden = {
+        "found": first is not None,
+        "reason": None if first is not None else "no object to pick in the golden pair",
+        "T_base_tool": None if first is None else first["T_base_tool"],
+    }
+    spec = {
+        "pipeline": {"kind": "sorting", "config": pipeline_config(cfg, cfg.latency_s)},
+        "mount": "base",
+        "cameras": ["camera-0.cameramodel", "camera-1.cameramodel"],
+        "transforms": {"T_base_cam0": np.asarray(cal["T_base_cam0"], np.float64).tolist()},
+        "safety": pick_zone(),
+        "weights": "weights.npz",
+        "golden": {"left": "golden-left.png", "right": "golden-right.png",
+                   "locate": "golden-locate.json"},
+    }  # fmt: skip
+    weights = {"reference_left": refs[0], "reference_right": refs[1], **lda_weights(lda)}
+
+    def write_npz(path):
+        buf = io.BytesIO()
+        np.savez(buf, **weights)
+        path.write_bytes(buf.getvalue())
+
+    def write_frames(path):
+        path.mkdir(parents=True, exist_ok=True)
+        for t, (left, right) in zip(truth, pairs, strict=True):
+            (path / f"{t['name']}-left.png").write_bytes(png_bytes(left))
+            (path / f"{t['name']}-right.png").write_bytes(png_bytes(right))
+        (path / "truth.json").write_text(json.dumps({"frames": truth}, indent=1) + "\n")
+
+    files = {
+        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
+        for k, c in enumerate(cal["cameras"])
+    }
+    files |= {
+        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
+        "weights.npz": write_npz,
+        "golden-left.png": lambda path: path.write_bytes(png_bytes(pairs[0][0])),
+        "golden-right.png": lambda path: path.write_bytes(png_bytes(pairs[0][1])),
+        "golden-locate.json": lambda path: path.write_text(json.dumps(golden, indent=1) + "\n"),
+        "frames": write_frames,
+    }
+    return files
