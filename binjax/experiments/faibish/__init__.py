@@ -45,6 +45,13 @@ Pipeline (the paper's steps, ``binjax.recycle`` / ``binjax.texture`` / ``binjax.
    bottleneck) and purity = paper among the picked, beside ZenRobotics' Heavy Picker
    (2,000-2,300 picks/h, up to 98 % purity) and AMP Cortex (60-80 picks/min).
 
+Run directory (``_export.run_files``, ``OUT/faibish/``): what ``binjax export --from`` turns
+into a ``sorting`` bundle (binjax's row: the calibrated rig, the cube's eye-to-hand transform,
+the empty-belt references, Fisher + colour, the belt's velocity and the latency as the lead,
+the pick zone as the envelope) and held-out belt frames with their truth for ``binjax serve``
+and ``binjax robot-sim --belt``. ``_export.sort_frame`` is the JAX path of one frame that the
+runtime's numpy twin is held to (the golden pair's pick, tests/test_sorting_runtime.py).
+
 Calibration (``calibrate``): ``n_cube_views`` views of the 50 cm circle cube held by a 6-axis
 arm (a 4-axis SCARA cannot tilt the cube to show three faces); per camera Tsai's two-step
 method on one view (the paper's path; f error reported), the stereo rig by ``binjax.calib.

@@ -17,6 +17,7 @@ pairing, ``centroid_stereo`` then ``describe_object`` (plane-centroid stereo, or
 footprint, features), ``decide`` and ``choose_cells``.
 """
 
+import functools
 import io
 import json
 import math
@@ -27,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...base import tool_pose
-from ...classify import ALPHA, UNKNOWN, choose_cells, decide
+from ...classify import ALPHA, CELL_MM, UNKNOWN, choose_cells, decide
 from ...recycle import (
     SegmentOptions,
     centroid_stereo,
@@ -42,8 +43,10 @@ from ._config import Config
 from ._observe import _render, describe_object
 
 #: the pick zone on the belt (m, belt frame: x along the motion, from the cameras' centre
-#: line): a pick must lie in it, so a tracked object is not chased past the arm's reach
-PICK_ZONE_M = ((-0.35, -0.30, 0.0), (0.45, 0.30, 0.08))
+#: line): a pick must lie in it, so a tracked object is not chased past the arm's reach; its
+#: floor 5 mm under the belt's surface (a bellows cup's give: a sheet located 1 mm low is
+#: still picked, a pick 10 mm into the belt is refused)
+PICK_ZONE_M = ((-0.35, -0.30, -0.005), (0.45, 0.30, 0.08))
 APPROACH_HEIGHT_M = 0.10
 MAX_AGE_S = 30.0  # the belt's own limit (valid_until) is the one that binds
 
@@ -146,7 +149,7 @@ def pipeline_config(cfg: Config, lead_s: float) -> dict:
         "cost_threshold": cfg.cost_threshold,
         "paper_labels": [int(v) for v in PAPER_LABELS],
         "classes": list(SORT_CLASSES),
-        "cell_mm": [60.0, 60.0],
+        "cell_mm": list(CELL_MM),
         "belt": {"velocity_m_s": belt_velocity(cfg).tolist(), "lead_s": float(lead_s)},
     }
 
@@ -177,34 +180,39 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
     from ...io import write_cameramodel
     from ...synth import rig
 
-    k_lay, k_img = jax.random.split(key)
-    frames = sort_frames(k_lay, objects, per_frame=cfg.per_frame)[:n_frames]
     r = rig("faibish")
-    belt_T = np.asarray(belt_003().T)
     refs = [cv2.cvtColor(x, cv2.COLOR_RGB2BGR) for x in refs_rgb]
-    pairs, truth = [], []
-    for i, (fr, k) in enumerate(zip(frames, jax.random.split(k_img, len(frames)), strict=True)):
-        images, _ = _render(k, fr.scene, r, cfg)
-        pairs.append(tuple(cv2.cvtColor(images[c], cv2.COLOR_RGB2BGR) for c in (0, 1)))
-        T_base = belt_T @ fr.T_belt_obj
-        truth.append({
-            "name": f"{i:04d}",
-            "objects": [
-                {"id": int(j), "T_base_obj": T_base[s].tolist(),
-                 "size_m": np.asarray(objects.size_m[j], float).tolist(),
-                 "label": int(objects.label[j]), "material": str(objects.material[j]),
-                 "paper": bool(objects.paper[j])}
-                for s, j in enumerate(fr.index)
-            ],
-        })  # fmt: skip
-    cams = cal["chains"]["binjax"]
-    golden_objs = sort_frame(pairs[0], refs, cams, lda, cfg)
-    first = next((o for o in golden_objs if o["pick"]), None)
-    golden = {
-        "found": first is not None,
-        "reason": None if first is not None else "no object to pick in the golden pair",
-        "T_base_tool": None if first is None else first["T_base_tool"],
-    }
+
+    @functools.cache
+    def built():  # rendered when the directory is written, not when the run ends
+        k_lay, k_img = jax.random.split(key)
+        frames = sort_frames(k_lay, objects, per_frame=cfg.per_frame)[:n_frames]
+        belt_T = np.asarray(belt_003().T)
+        pairs, truth = [], []
+        for i, (fr, k) in enumerate(zip(frames, jax.random.split(k_img, len(frames)),
+                                        strict=True)):  # fmt: skip
+            images, _ = _render(k, fr.scene, r, cfg)
+            pairs.append(tuple(cv2.cvtColor(images[c], cv2.COLOR_RGB2BGR) for c in (0, 1)))
+            T_base = belt_T @ fr.T_belt_obj
+            truth.append({
+                "name": f"{i:04d}",
+                "objects": [
+                    {"id": int(j), "T_base_obj": T_base[s].tolist(),
+                     "size_m": np.asarray(objects.size_m[j], float).tolist(),
+                     "label": int(objects.label[j]), "material": str(objects.material[j]),
+                     "paper": bool(objects.paper[j])}
+                    for s, j in enumerate(fr.index)
+                ],
+            })  # fmt: skip
+        golden_objs = sort_frame(pairs[0], refs, cal["chains"]["binjax"], lda, cfg)
+        first = next((o for o in golden_objs if o["pick"]), None)
+        golden = {
+            "found": first is not None,
+            "reason": None if first is not None else "no object to pick in the golden pair",
+            "T_base_tool": None if first is None else first["T_base_tool"],
+        }
+        return pairs, truth, golden
+
     spec = {
         "pipeline": {"kind": "sorting", "config": pipeline_config(cfg, cfg.latency_s)},
         "mount": "base",
@@ -223,6 +231,7 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
         path.write_bytes(buf.getvalue())
 
     def write_frames(path):
+        pairs, truth, _ = built()
         path.mkdir(parents=True, exist_ok=True)
         for t, (left, right) in zip(truth, pairs, strict=True):
             (path / f"{t['name']}-left.png").write_bytes(png_bytes(left))
@@ -236,9 +245,9 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
     files |= {
         "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
         "weights.npz": write_npz,
-        "golden-left.png": lambda path: path.write_bytes(png_bytes(pairs[0][0])),
-        "golden-right.png": lambda path: path.write_bytes(png_bytes(pairs[0][1])),
-        "golden-locate.json": lambda path: path.write_text(json.dumps(golden, indent=1) + "\n"),
+        "golden-left.png": lambda path: path.write_bytes(png_bytes(built()[0][0][0])),
+        "golden-right.png": lambda path: path.write_bytes(png_bytes(built()[0][0][1])),
+        "golden-locate.json": lambda path: path.write_text(json.dumps(built()[2], indent=1) + "\n"),
         "frames": write_frames,
     }
     return files
