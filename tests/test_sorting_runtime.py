@@ -100,15 +100,15 @@ def test_host_steps_equal_the_jax_steps(belt):
         pairs = pair_objects(om[0], om[1], cams, F_jax)
         assert S.pair_np(om[0], om[1], bc, F_np) == pairs
         gray = np.mean(left, axis=2).round().astype(np.uint8)
-        lab = cv2.cvtColor(left, cv2.COLOR_BGR2Lab).astype(np.float64)
         for a, b in pairs:
             cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
             P = [projection_matrix(c) for c in cams]
             z_jax = np.asarray(centroid_stereo(*P, cl, cr))
             np.testing.assert_allclose(S.centroid_stereo_np(bc[0].P, bc[1].P, cl, cr), z_jax,
                                        atol=1e-9)  # fmt: skip
-            d = describe_object(cams, om, a, b, gray, lab, levels=CFG.levels, z0=float(z_jax[2]))
-            masks = (om[0].labels == a, om[1].labels == b)
+            d = describe_object(cams, om, a, b, left, levels=CFG.levels, z0=float(z_jax[2]),
+                                bgr=True)  # fmt: skip
+            masks = (om[0].labels == a, om[1].labels == b)  # whole images: the crops' check
             p = S.plane_centroid_np(bc, masks, float(z_jax[2]))
             np.testing.assert_allclose(p, d["p_base"], atol=1e-9)  # m: 1 nm
             # converged secant steps stay put (no step on rounding noise)

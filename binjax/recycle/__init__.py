@@ -35,10 +35,12 @@ from ..vision import difference_image as difference_image
 from ..vision import hough_orientation as hough_orientation
 from ..vision import linear_gamma as linear_gamma
 from ..vision import median_filter as median_filter
+from ..vision import object_crop as object_crop
 from ..vision import object_masks as object_masks
 from ..vision import occupied_subframes as occupied_subframes
 from ..vision import reference_frames as reference_frames
 from ..vision import subframe_grid as subframe_grid
+from ..vision import touches_border as touches_border
 from ._belt import PickPlan as PickPlan
 from ._belt import plan_pick as plan_pick
 from ._belt import predict_on_belt as predict_on_belt
@@ -71,6 +73,8 @@ __all__ = [
     "SegmentOptions",
     "ObjectMasks",
     "object_masks",
+    "object_crop",
+    "touches_border",
     "mask_centroid",
     "moment_orientation",
     "projection_matrix",

@@ -105,12 +105,12 @@ def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:
     return pairs
 
 
-def _outline_rays(cam: CameraModel, mask):
+def _outline_rays(cam: CameraModel, mask, offset=(0, 0)):
     """(centre (3,), directions (n, 3)) in the base frame of the rays through the mask's
     outer outline (``cv2.findContours``, every boundary pixel centre, the largest outline),
-    the directions with camera z = 1."""
+    the directions with camera z = 1; ``offset`` (x, y) px: where the mask's (0, 0) is."""
     cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64)
+    xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(offset, float)
     C, R = _pose(cam)
     return C, _normalised(cam, xy) @ R.T
 
@@ -129,7 +129,9 @@ def _polygon_centroid(x, y) -> np.ndarray:
     return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
 
 
-def plane_centroid_stereo(cams, masks, z0: float, *, iterations: int = 4) -> np.ndarray:
+def plane_centroid_stereo(
+    cams, masks, z0: float, *, iterations: int = 4, offsets=((0, 0), (0, 0))
+) -> np.ndarray:
     """binjax's position of a flat object's top face: the height Z (base frame) at which both
     cameras' outlines, back-projected onto the horizontal plane z = Z, enclose regions with
     the same centroid.
@@ -142,10 +144,16 @@ def plane_centroid_stereo(cams, masks, z0: float, *, iterations: int = 4) -> np.
     along the baseline, from ``z0`` (e.g. the centroid stereo's). The objects' top faces are
     assumed horizontal (flat on a level belt).
 
+    Args:
+        cams: (left, right) CameraModel, ``rt_cam_ref`` in the base frame.
+        masks: (left, right) bool masks of the object, whole images or crops.
+        z0: the first height (m, base). iterations: secant steps at most.
+        offsets: (x, y) px of each mask's (0, 0) in its image (a crop's corner).
+
     Returns:
         (3,) float64 base-frame point (m): the mean of the two plane centroids at Z.
     """
-    rays = [_outline_rays(c, m) for c, m in zip(cams, masks, strict=True)]
+    rays = [_outline_rays(c, m, o) for c, m, o in zip(cams, masks, offsets, strict=True)]
     base = rays[1][0] - rays[0][0]
     base = base / np.linalg.norm(base)
 

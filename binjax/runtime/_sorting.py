@@ -34,7 +34,13 @@ import numpy as np
 
 from ..base import LEVELS, T_from_rt, invert_T, tool_pose
 from ..errors import InputError
-from ..vision import SegmentOptions, hough_orientation, object_masks
+from ..vision import (
+    SegmentOptions,
+    hough_orientation,
+    object_crop,
+    object_masks,
+    touches_border,
+)
 from ._camera_np import CameraNP
 
 UNKNOWN = -1
@@ -136,12 +142,15 @@ def _polygon_centroid(x, y) -> np.ndarray:
     return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
 
 
-def plane_centroid_np(cams, masks, z0: float, *, iterations: int = 4) -> np.ndarray:
-    """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m)."""
+def plane_centroid_np(
+    cams, masks, z0: float, *, iterations: int = 4, offsets=((0, 0), (0, 0))
+) -> np.ndarray:
+    """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m);
+    ``offsets``: (x, y) px of each mask's (0, 0) in its image (a crop's corner)."""
     rays = []
-    for cam, m in zip(cams, masks, strict=True):
+    for cam, m, o in zip(cams, masks, offsets, strict=True):
         cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64)
+        xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(o, float)
         rays.append((cam.C, cam.normalised(xy) @ cam.R_base_cam.T))
     base = rays[1][0] - rays[0][0]
     base = base / np.linalg.norm(base)
@@ -310,14 +319,6 @@ def check_sorting_bundle(config: dict, weights: dict, cameras, transforms) -> No
         raise InputError("pipeline kind 'sorting' needs two cameras and T_base_cam0 (fixed)")
 
 
-def _cut(om, label: int) -> bool:
-    """Whether object ``label``'s box touches the image border (``binjax.experiments.
-    faibish._export``' rule: such an outline is cut, and its centroid is not the face's)."""
-    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
-    h, w = om.labels.shape
-    return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h
-
-
 def _result(found: bool, reason, objects, first=None) -> dict:
     out = {
         "found": found,
@@ -370,15 +371,10 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
     paper = set(int(v) for v in config.get("paper_labels", (0, 1, 2, 3)))
     cell_mm = config.get("cell_mm", (60.0, 60.0))
     v = np.asarray(config.get("belt", {}).get("velocity_m_s", (0.0, 0.0, 0.0)), np.float64)
-    gray = np.mean(left, axis=2).round().astype(np.uint8)
-    lab = (
-        cv2.cvtColor(left, cv2.COLOR_BGR2Lab).astype(np.float64)
-        if config.get("colour_features", True)
-        else None
-    )
+    colour = bool(config.get("colour_features", True))
     objects = []
     for a in range(1, om[0].n + 1):
-        ml = om[0].labels == a
+        ml, (x0, y0) = object_crop(om[0], a)
         o = {"pick": False, "reason": None, "label": UNKNOWN, "cost": None, "p_base_m": None,
              "yaw_rad": None, "footprint_mm": None, "cells": [False] * 4, "T_base_tool": None,
              "centroid_px": om[0].centroids[a - 1].tolist(),
@@ -388,13 +384,13 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
         if b is None:
             o["reason"] = "not_found: no right-image blob on this object's epipolar line"
             continue
-        if _cut(om[0], a) or _cut(om[1], b):
+        if touches_border(om[0], a) or touches_border(om[1], b):
             o["reason"] = "partial: the object crosses an image border (its outline is cut)"
             continue
-        mr = om[1].labels == b
+        mr, off_r = object_crop(om[1], b)
         cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
         z0 = float(centroid_stereo_np(cams[0].P, cams[1].P, cl, cr)[2])
-        p = plane_centroid_np(cams, (ml, mr), z0)
+        p = plane_centroid_np(cams, (ml, mr), z0, offsets=((x0, y0), off_r))
         try:
             theta = hough_orientation(ml)
         except InputError:
@@ -404,9 +400,12 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
         z_cam = (cams[0].T_cam_base[:3, :3] @ p + cams[0].T_cam_base[:3, 3])[2]
         px_m = z_cam / np.mean(cameras[0].intrinsics[:2])
         foot = np.sort(rect[1])[::-1] * 1e3 * px_m
+        crop = np.ascontiguousarray(left[y0 : y0 + ml.shape[0], x0 : x0 + ml.shape[1]])
+        gray = np.mean(crop, axis=2).round().astype(np.uint8)
         X = features_np(gray, ml, levels=levels)
-        if lab is not None:
-            X = np.concatenate([X, lab[ml].mean(axis=0)])
+        if colour:
+            lab = cv2.cvtColor(crop, cv2.COLOR_BGR2Lab)[ml].astype(np.float64)
+            X = np.concatenate([X, lab.mean(axis=0)])
         label, cost = decide_np(weights, X, thr)
         on, n_cells = cells_np(foot, cell_mm)
         T = tool_pose(p, (yaw + math.pi / 2) % math.pi - math.pi / 2)

@@ -34,7 +34,9 @@ from ._belt_levels import stretch_lut as stretch_lut
 from ._belt_masks import RULES as RULES
 from ._belt_masks import ObjectMasks as ObjectMasks
 from ._belt_masks import SegmentOptions as SegmentOptions
+from ._belt_masks import object_crop as object_crop
 from ._belt_masks import object_masks as object_masks
+from ._belt_masks import touches_border as touches_border
 from ._candidates import Candidate as Candidate
 from ._candidates import CandidateOptions as CandidateOptions
 from ._candidates import find_candidates as find_candidates
@@ -89,6 +91,8 @@ __all__ = [
     "ObjectMasks",
     "SegmentOptions",
     "object_masks",
+    "object_crop",
+    "touches_border",
     "hough_orientation",
     "DETECTION_THRESHOLD",
     "MIN_SUBFRAME_PX",

@@ -279,3 +279,37 @@ def object_masks(
         limits=(lo, hi),
         rule=o.rule,
     )
+
+
+def object_crop(om: ObjectMasks, label: int, *, margin: int = 1) -> tuple[np.ndarray, tuple]:
+    """Object ``label``'s mask on its box (``margin`` px of background around it, clipped to
+    the image), and where the crop's (0, 0) lies in the image.
+
+    Per-object steps on the crop cost what the object costs, not the frame; shape, outline,
+    orientation and texture are unchanged by it (offset the outline's pixels by the corner).
+
+    Args:
+        om: a frame's ``ObjectMasks``. label: 1..n. margin: px.
+
+    Returns:
+        ``(mask (h, w) bool, (x0, y0) int px)``.
+    """
+    if not 1 <= label <= om.n:
+        raise InputError(f"object_crop: label must be in 1..{om.n}, got {label}")
+    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
+    h, w = om.labels.shape
+    x0, y0, x1, y1 = (
+        max(0, x0 - margin),
+        max(0, y0 - margin),
+        min(w, x1 + margin),
+        min(h, y1 + margin),
+    )
+    return om.labels[y0:y1, x0:x1] == label, (x0, y0)
+
+
+def touches_border(om: ObjectMasks, label: int) -> bool:
+    """Whether object ``label``'s box touches the image border: its outline is then cut by
+    the image, and a centroid of it is not the object's (the line leaves it unlocated)."""
+    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
+    h, w = om.labels.shape
+    return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h

@@ -36,6 +36,7 @@ from ...recycle import (
     object_masks,
     pair_objects,
     projection_matrix,
+    touches_border,
 )
 from ...synth import PAPER_LABELS, SORT_CLASSES, belt_003, sort_frames
 from .._hema_export import png_bytes
@@ -64,14 +65,6 @@ def belt_velocity(cfg: Config) -> np.ndarray:
 _stereo = jax.jit(centroid_stereo)
 
 
-def _cut(om, label: int) -> bool:
-    """Whether object ``label``'s box touches the image border: its outline is cut, and the
-    plane centroid of a cut outline is not the face's (it is not located, never picked)."""
-    x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
-    h, w = om.labels.shape
-    return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h
-
-
 def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
     """Every left blob of one frame, classified, most downstream first (JAX path).
 
@@ -89,18 +82,18 @@ def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
     om = [object_masks(images_bgr[c], refs_bgr[c], options=seg) for c in range(2)]
     pairs = dict(pair_objects(om[0], om[1], cams, fundamental_matrix(cams)))
     P = [projection_matrix(c) for c in cams]
-    gray = np.mean(images_bgr[0], axis=2).round().astype(np.uint8)
-    lab = cv2.cvtColor(images_bgr[0], cv2.COLOR_BGR2Lab).astype(np.float64)
     v = belt_velocity(cfg)
     out = []
     for a in range(1, om[0].n + 1):
         b = pairs.get(a)
-        if b is None or _cut(om[0], a) or _cut(om[1], b):  # unpaired, or an outline cut
+        if (
+            b is None or touches_border(om[0], a) or touches_border(om[1], b)
+        ):  # unpaired, or an outline cut
             out.append({"pick": False, "label": UNKNOWN, "p_base_m": None, "T_base_tool": None})
             continue
         cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
         z0 = float(np.asarray(_stereo(*P, cl, cr))[2])
-        d = describe_object(cams, om, a, b, gray, lab, levels=cfg.levels, z0=z0)
+        d = describe_object(cams, om, a, b, images_bgr[0], levels=cfg.levels, z0=z0, bgr=True)
         X = np.concatenate([d["features"], d["colour"]])[None]
         dec = decide(lda, X, threshold=cfg.cost_threshold)
         label, cost = int(dec.label[0]), float(dec.cost[0])

@@ -16,6 +16,7 @@ from ...recycle import (
     fundamental_matrix,
     hough_orientation,
     moment_orientation,
+    object_crop,
     object_masks,
     pair_objects,
     plane_centroid_stereo,
@@ -100,13 +101,12 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         n_sub.append(int(np.sum(om[0].occupied)))
         if fi == 0:
             first = {"image": images[0], "objects": om[0], "reference": ref[0]}
-        gray = np.mean(images[0], axis=2).round().astype(np.uint8)
-        lab = cv2.cvtColor(images[0], cv2.COLOR_RGB2Lab).astype(np.float64)  # the render: RGB
         tp = to = tf = 0.0
         for a, b in pairs:
-            ml = om[0].labels == a
+            ml, (x0, y0) = object_crop(om[0], a)
             # truth: the slot covering most of the blob (scoring only)
-            ids, cnt = np.unique(masks[0][ml], return_counts=True)
+            truth_ids = masks[0][y0 : y0 + ml.shape[0], x0 : x0 + ml.shape[1]][ml]
+            ids, cnt = np.unique(truth_ids, return_counts=True)
             k = int(ids[np.argmax(cnt)]) - 1
             if k < 0 or k >= len(fr.index):
                 continue
@@ -120,7 +120,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             pos["paper"][i] = np.asarray(_stereo(*P["binjax"], cl, cr))
             pos["measured"][i] = np.asarray(_stereo(*P["measured"], cl, cr))
             z0 = float(pos["paper"][i][2])  # the secant steps start at the paper's height
-            d = describe_object(cams, om, a, b, gray, lab, levels=cfg.levels, z0=z0)
+            d = describe_object(cams, om, a, b, images[0], levels=cfg.levels, z0=z0, bgr=False)
             pos["binjax"][i] = d["p_base"]
             n_moment += d["moment"]
             for m in ("binjax", "measured"):
@@ -134,9 +134,11 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             t = d["times"]
             tp = tp + t["position"] + time.perf_counter() - s0 - sum(t.values())
             to, tf = to + t["orient"], tf + t["features"]
-            pair_masks = (om[0].labels == a, om[1].labels == b)
             # the true chain (a diagnosis row, not timed)
-            pos["truth"][i] = plane_centroid_stereo(chains["truth"], pair_masks, z0)
+            (ml, ol), (mr, orr) = object_crop(om[0], a), object_crop(om[1], b)
+            pos["truth"][i] = plane_centroid_stereo(
+                chains["truth"], (ml, mr), z0, offsets=(ol, orr)
+            )
         for name, v in (
             ("segment", t1 - t0),
             ("pair", t2 - t1),
@@ -167,25 +169,27 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
 _stereo = jax.jit(centroid_stereo)
 
 
-def describe_object(cams, om, a: int, b: int, gray, lab, *, levels: int, z0: float) -> dict:
+def describe_object(cams, om, a: int, b: int, image, *, levels: int, z0: float, bgr: bool) -> dict:
     """binjax's view of one paired object: the plane-centroid position, the orientation, the
-    footprint and the features (the steps the runtime's ``sorting`` kind repeats in numpy).
+    footprint and the features (the steps the runtime's ``sorting`` kind repeats in numpy),
+    on the object's box only (every step is unchanged by the crop).
 
     Args:
         cams: (left, right) CameraModel with ``rt_cam_ref`` in the base frame.
         om: the two images' ObjectMasks; a, b: the left and right labels of the object.
-        gray: (H, W) uint8 left gray (mean of the channels); lab: (H, W, 3) float64 CIE Lab.
+        image: (H, W, 3) uint8 left colour image (``bgr``: BGR, else RGB as rendered).
         levels: GLCM levels. z0: the secant steps' first height (m, base).
 
     Returns:
         dict ``p_base`` (3,) m, ``theta`` (image rad), ``yaw`` (base rad, modulo pi),
-        ``moment`` (the moments' axis was used), ``footprint_mm`` (2,), ``features`` (11,),
-        ``colour`` (3,) and the stage ``times`` (s).
+        ``moment`` (the moments' axis was used), ``footprint_mm`` (2,), ``features`` (11,):
+        of the gray (mean of the channels), ``colour`` (3,): the mean CIE Lab (OpenCV's
+        8-bit), and the stage ``times`` (s).
     """
-    ml, mr = om[0].labels == a, om[1].labels == b
+    (ml, ol), (mr, orr) = object_crop(om[0], a), object_crop(om[1], b)
     cl = np.asarray(om[0].centroids[a - 1])
     s0 = time.perf_counter()
-    p = plane_centroid_stereo(cams, (ml, mr), z0)
+    p = plane_centroid_stereo(cams, (ml, mr), z0, offsets=(ol, orr))
     s1 = time.perf_counter()
     moment = False
     try:
@@ -196,8 +200,12 @@ def describe_object(cams, om, a: int, b: int, gray, lab, *, levels: int, z0: flo
     rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
     foot = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], p)
     s2 = time.perf_counter()
+    x0, y0 = ol
+    crop = image[y0 : y0 + ml.shape[0], x0 : x0 + ml.shape[1]]
+    gray = np.mean(crop, axis=2).round().astype(np.uint8)
     feats = np.asarray(object_features(gray, ml, levels=levels))
-    colour = lab[ml].mean(axis=0)
+    code = cv2.COLOR_BGR2Lab if bgr else cv2.COLOR_RGB2Lab
+    colour = cv2.cvtColor(np.ascontiguousarray(crop), code)[ml].astype(np.float64).mean(axis=0)
     s3 = time.perf_counter()
     return {
         "p_base": p, "theta": theta, "yaw": yaw, "moment": moment, "footprint_mm": foot,
