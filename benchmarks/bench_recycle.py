@@ -12,7 +12,7 @@ interleaved repeats, medians):
 - position: ``centroid_stereo`` (jitted; the same centroid in both cameras' matrices), the
   paper's step;
 - plane position: ``plane_centroid_stereo`` (binjax's: both outlines back-projected onto the
-  horizontal plane, Z by secant steps; numpy + OpenCV + a jitted unprojection);
+  horizontal plane, Z in closed form; numpy + OpenCV + a jitted unprojection);
 - texture: ``binjax.texture.glcm`` (16 levels, distance 1, 4 angles, the object's box) +
   ``glcm_features``, jitted;
 - decide: ``binjax.classify.decide`` of a fitted 2-class LDA on the 7 features.
@@ -82,6 +82,7 @@ def main():
     om = object_masks(frame, ref)
     assert om.n == 1, om.n
     mask = om.labels == 1
+    mask_r = np.roll(mask, -50, axis=1)  # the right camera's view: 50 px of disparity at 1 m
     x0, y0, x1, y1 = (int(v) for v in om.boxes[0])
     gray = frame[..., 1]
     crop = (gray[y0:y1, x0:x1] // (256 // LEVELS)).astype(np.int32)
@@ -117,7 +118,7 @@ def main():
         "segment": lambda: object_masks(frame, ref),
         "orient": lambda: hough_orientation(mask),
         "position": lambda: stereo(PL, PR, c, c).block_until_ready(),
-        "plane position": lambda: plane_centroid_stereo(base_cams, (mask, mask), 0.0),
+        "plane position": lambda: plane_centroid_stereo(base_cams, (mask, mask_r)),
         "texture": lambda: jax.block_until_ready(tex(jnp.asarray(crop), jnp.asarray(cmask))),
         "decide": lambda: jax.block_until_ready(decide(lda, x7).label),
         "skimage texture": sk_one,

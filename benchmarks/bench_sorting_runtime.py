@@ -27,9 +27,14 @@ from binjax.base import T_from_rt, invert_T, rt_from_T
 from binjax.camera import CameraModel
 from binjax.classify import fit_lda
 from binjax.experiments import faibish as F
-from binjax.experiments.faibish._export import lda_weights, pipeline_config, sort_frame
+from binjax.experiments.faibish._export import (
+    lda_weights,
+    pipeline_config,
+    segment_options,
+    sort_frame,
+)
 from binjax.experiments.faibish._observe import _empty_scene, _render
-from binjax.recycle import reference_frames
+from binjax.recycle import object_masks, reference_frames
 from binjax.runtime import CameraNP
 from binjax.runtime._sorting import sorting_locate
 from binjax.synth import rig, sort_frames, sort_objects
@@ -75,15 +80,18 @@ def main():
         return sort_frame(p, ref, cams, lda, CFG)
 
     per = {"runtime (numpy + OpenCV)": [], "JAX path": []}
-    n_obj = 0
+    n_obj, occupied = 0, []
+    seg = segment_options(CFG)
     for p in pairs:
         n_obj += len(runtime(p)["objects"])
+        occupied.append(int(object_masks(p[0], ref[0], options=seg).occupied.sum()))
         jax_path(p)  # compiled
         t = interleaved({"runtime (numpy + OpenCV)": lambda p=p: runtime(p),
                          "JAX path": lambda p=p: jax_path(p)}, a.repeats)  # fmt: skip
         for k in per:
             per[k].append(stats(t[k])[1])
     rt, jx = (float(np.median(per[k])) for k in per)
+    sub = {k: float(np.median(np.asarray(per[k]) / np.maximum(occupied, 1))) for k in per}
     prof = cProfile.Profile()
     prof.enable()
     for p in pairs:
@@ -95,7 +103,7 @@ def main():
     for name in (
         "object_masks",
         "pair_np",
-        "centroid_stereo_np",
+        "footprint_px",
         "plane_centroid_np",
         "hough_orientation",
         "yaw_np",
@@ -105,12 +113,17 @@ def main():
     ):
         cum = sum(v[3] for k, v in st.stats.items() if k[2] == name)
         shares[name] = cum / total if total else float("nan")  # fmt: skip
+    k_rt, k_jx = per
     rows = [
-        ["runtime sorting_locate (numpy + OpenCV)", f"{1e3 * rt:.1f} ms", "1.00"],
-        ["JAX path (sort_frame)", f"{1e3 * jx:.1f} ms", f"{jx / rt:.2f}"],
-    ]
-    print(f"{len(pairs)} frames, {n_obj} objects, {a.repeats} repeats (median of medians)")
-    print(fmt_table(rows, ("per frame", "time", "vs runtime")))
+        ["runtime sorting_locate (numpy + OpenCV)", f"{1e3 * rt:.1f} ms",
+         f"{1e3 * sub[k_rt]:.2f} ms", "1.00"],
+        ["JAX path (sort_frame)", f"{1e3 * jx:.1f} ms", f"{1e3 * sub[k_jx]:.2f} ms",
+         f"{jx / rt:.2f}"],
+    ]  # fmt: skip
+    print(f"{len(pairs)} frames, {n_obj} objects, occupied sub-frames (left) {occupied},"
+          f" {a.repeats} repeats (median of medians); target 1 ms per occupied sub-frame,"
+          " the paper 80 ms")  # fmt: skip
+    print(fmt_table(rows, ("per frame", "time", "per occupied sub-frame", "vs runtime")))
     print("runtime stage shares: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()))
 
 

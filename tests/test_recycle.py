@@ -626,7 +626,23 @@ def test_plane_centroid_stereo_removes_the_perspective_bias():
             RC.pinhole_pixels(cam, _ray_centroid(cam, mi)) for cam, mi in zip(cams, m, strict=True)
         ]
         p_rays = np.asarray(RC.centroid_stereo(P[0], P[1], *rays))
-        p = RC.plane_centroid_stereo(cams, m, float(p_rays[2]))
+        p = RC.plane_centroid_stereo(cams, m)
         assert abs(p[2] - top[2]) < 1e-3 and np.linalg.norm(p[:2] - top[:2]) < 3e-4, (k, p - top)
         assert abs(p_paper[2] - top[2]) > 5e-3, (k, p_paper - top)
         assert abs(p_rays[2] - top[2]) > 2e-3, (k, p_rays - top)
+
+
+def test_footprint_from_the_outline_is_the_all_pixel_rectangle():
+    """``footprint_px`` (minAreaRect of the outer outline) equals ``cv2.minAreaRect`` of every
+    pixel centre of the mask (the hull is the same) on 200 random ellipses, some cut by a row."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        m = np.zeros((80, 100), np.uint8)
+        centre = (int(rng.integers(30, 70)), int(rng.integers(30, 50)))
+        axes = (int(rng.integers(5, 25)), int(rng.integers(3, 20)))
+        cv2.ellipse(m, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
+        if rng.random() < 0.5:
+            m[rng.integers(0, 80), :] = 0
+        one = cv2.connectedComponents(m, connectivity=8)[1] == 1
+        want = np.sort(cv2.minAreaRect(np.argwhere(one)[:, ::-1].astype(np.float32))[1])[::-1]
+        np.testing.assert_allclose(RC.footprint_px(one), want, atol=1e-4)

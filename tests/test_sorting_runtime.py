@@ -23,12 +23,10 @@ from binjax.experiments import faibish as F
 from binjax.experiments.faibish._export import sort_frame
 from binjax.experiments.faibish._observe import _empty_scene, _render, describe_object
 from binjax.recycle import (
-    centroid_stereo,
     fundamental_matrix,
     object_masks,
     pair_objects,
     plane_centroid_stereo,
-    projection_matrix,
     reference_frames,
     yaw_on_plane,
 )
@@ -101,19 +99,12 @@ def test_host_steps_equal_the_jax_steps(belt):
         assert S.pair_np(om[0], om[1], bc, F_np) == pairs
         gray = np.mean(left, axis=2).round().astype(np.uint8)
         for a, b in pairs:
-            cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
-            P = [projection_matrix(c) for c in cams]
-            z_jax = np.asarray(centroid_stereo(*P, cl, cr))
-            np.testing.assert_allclose(S.centroid_stereo_np(bc[0].P, bc[1].P, cl, cr), z_jax,
-                                       atol=1e-9)  # fmt: skip
-            d = describe_object(cams, om, a, b, left, levels=CFG.levels, z0=float(z_jax[2]),
-                                bgr=True)  # fmt: skip
+            cl = om[0].centroids[a - 1]
+            d = describe_object(cams, om, a, b, left, levels=CFG.levels, bgr=True)
             masks = (om[0].labels == a, om[1].labels == b)  # whole images: the crops' check
-            p = S.plane_centroid_np(bc, masks, float(z_jax[2]))
+            p = S.plane_centroid_np(bc, masks)
             np.testing.assert_allclose(p, d["p_base"], atol=1e-9)  # m: 1 nm
-            # converged secant steps stay put (no step on rounding noise)
-            many = plane_centroid_stereo(cams, masks, float(z_jax[2]), iterations=40)
-            np.testing.assert_allclose(many, d["p_base"], atol=1e-9)
+            np.testing.assert_allclose(plane_centroid_stereo(cams, masks), p, atol=1e-9)
             assert S.yaw_np(bc[0], cl, d["theta"], p[2]) == pytest.approx(d["yaw"], abs=1e-9)
             np.testing.assert_allclose(S.features_np(gray, masks[0], levels=CFG.levels),
                                        d["features"], rtol=1e-10, atol=1e-12)  # fmt: skip

@@ -32,6 +32,7 @@ from ..vision import ObjectMasks as ObjectMasks
 from ..vision import SegmentOptions as SegmentOptions
 from ..vision import SubframeGrid as SubframeGrid
 from ..vision import difference_image as difference_image
+from ..vision import footprint_px as footprint_px
 from ..vision import hough_orientation as hough_orientation
 from ..vision import linear_gamma as linear_gamma
 from ..vision import median_filter as median_filter
@@ -74,6 +75,7 @@ __all__ = [
     "ObjectMasks",
     "object_masks",
     "object_crop",
+    "footprint_px",
     "touches_border",
     "mask_centroid",
     "moment_orientation",

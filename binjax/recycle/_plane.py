@@ -115,10 +115,6 @@ def _outline_rays(cam: CameraModel, mask, offset=(0, 0)):
     return C, _normalised(cam, xy) @ R.T
 
 
-#: the secant steps stop once the two plane centroids are this close (m)
-GAP_TOL_M = 1e-12
-
-
 def _polygon_centroid(x, y) -> np.ndarray:
     """Area centroid of a closed polygon (shoelace)."""
     x1, y1 = np.roll(x, -1), np.roll(y, -1)
@@ -129,54 +125,42 @@ def _polygon_centroid(x, y) -> np.ndarray:
     return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
 
 
-def plane_centroid_stereo(
-    cams, masks, z0: float, *, iterations: int = 4, offsets=((0, 0), (0, 0))
-) -> np.ndarray:
+def plane_centroid_stereo(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarray:
     """binjax's position of a flat object's top face: the height Z (base frame) at which both
     cameras' outlines, back-projected onto the horizontal plane z = Z, enclose regions with
     the same centroid.
 
-    Each outline vertex's ray meets the plane at ``C + s u`` (``u`` the ray with camera z = 1,
-    distortion inverted by ``unproject``; ``s = (Z - C_z) / u_z``); the enclosed polygon's
-    area centroid on the plane is the top face's centroid whatever the camera's tilt and
-    distortion (an image centroid is biased by perspective: 0.3-0.6 px in the toed-in camera,
-    3-10 mm in Z at this rig's 130 px disparity). Z by secant steps on the two centroids' gap
-    along the baseline, from ``z0`` (e.g. the centroid stereo's). The objects' top faces are
-    assumed horizontal (flat on a level belt).
+    Each outline vertex's ray meets the plane at ``C + (Z - C_z) k`` with ``k = u / u_z``
+    (``u`` the ray, distortion inverted by ``unproject``): the back-projected outline is the
+    polygon ``k`` scaled by ``Z - C_z`` about the point under the camera centre, so its area
+    centroid is ``C_xy + (Z - C_z) g`` with ``g`` the centroid of ``k``, exactly, and the gap
+    between the two cameras' centroids is linear in Z: Z is its root, in closed form. That
+    centroid is the top face's whatever the camera's tilt and distortion (an image centroid is
+    biased by perspective: 0.3-0.6 px in the toed-in camera, 3-10 mm in Z at this rig's 130 px
+    disparity). The gap is taken along the baseline; the faces are assumed horizontal (flat on
+    a level belt).
 
     Args:
         cams: (left, right) CameraModel, ``rt_cam_ref`` in the base frame.
         masks: (left, right) bool masks of the object, whole images or crops.
-        z0: the first height (m, base). iterations: secant steps at most.
         offsets: (x, y) px of each mask's (0, 0) in its image (a crop's corner).
 
     Returns:
-        (3,) float64 base-frame point (m): the mean of the two plane centroids at Z.
+        (3,) float64 base-frame point (m): the mean of the two plane centroids at Z; NaN
+        where the two outlines have no parallax along the baseline (no height follows).
     """
-    rays = [_outline_rays(c, m, o) for c, m, o in zip(cams, masks, offsets, strict=True)]
-    base = rays[1][0] - rays[0][0]
-    base = base / np.linalg.norm(base)
-
-    def centroids(Z):
-        out = []
-        for C, u in rays:
-            p = C + ((Z - C[2]) / u[:, 2])[:, None] * u
-            out.append(np.array([*_polygon_centroid(p[:, 0], p[:, 1]), Z]))
-        return out
-
-    def gap(Z):
-        a, b = centroids(Z)
-        return float((a - b)[:2] @ base[:2])
-
-    z_a, z_b = z0, z0 + 0.01
-    g_a, g_b = gap(z_a), gap(z_b)
-    for _ in range(iterations):
-        if g_b == g_a or abs(g_b) <= GAP_TOL_M:  # converged: a step on rounding noise
-            break  # would divide noise by noise and throw Z anywhere
-        z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
-        g_a, g_b = g_b, gap(z_b)
-    a, b = centroids(z_b)
-    return 0.5 * (a + b)
+    (C0, u0), (C1, u1) = (
+        _outline_rays(c, m, o) for c, m, o in zip(cams, masks, offsets, strict=True)
+    )
+    g0 = _polygon_centroid(u0[:, 0] / u0[:, 2], u0[:, 1] / u0[:, 2])
+    g1 = _polygon_centroid(u1[:, 0] / u1[:, 2], u1[:, 1] / u1[:, 2])
+    base = (C1 - C0)[:2] / np.linalg.norm((C1 - C0)[:2])
+    # centroid_k(Z) = C_k,xy + (Z - C_k,z) g_k; (centroid_0 - centroid_1) . base = A + Z B
+    A = (C0[:2] - C0[2] * g0 - C1[:2] + C1[2] * g1) @ base
+    B = (g0 - g1) @ base
+    Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
+    c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
+    return np.array([*(0.5 * (c0 + c1)), Z])
 
 
 def yaw_on_plane(cam: CameraModel, c_px, theta, z_base) -> float:

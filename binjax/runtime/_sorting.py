@@ -4,8 +4,8 @@ One colour pair of the fixed cameras over the belt -> every object on it, classi
 pick for each one the line should take. The segmentation is ``binjax.vision.object_masks``
 (the code the experiment runs); the arithmetic after it is written here in numpy, step for
 step as the JAX functions of ``binjax.experiments.faibish``: the epipolar pairing
-(``binjax.recycle.pair_objects``), the centroid stereo (``centroid_stereo``) as the seed of
-binjax's plane-centroid stereo (``plane_centroid_stereo``), the yaw on the belt plane
+(``binjax.recycle.pair_objects``), binjax's plane-centroid stereo (``plane_centroid_stereo``,
+in closed form), the yaw on the belt plane
 (``hough_orientation`` then ``yaw_on_plane``), the 11 features (``binjax.texture.
 object_features``) with the mean CIE Lab colour, Fisher's discriminant and the decision cost
 (``binjax.classify.decide``) and the gripper's cells (``choose_cells``).
@@ -36,6 +36,7 @@ from ..base import LEVELS, T_from_rt, invert_T, tool_pose
 from ..errors import InputError
 from ..vision import (
     SegmentOptions,
+    footprint_px,
     hough_orientation,
     object_crop,
     object_masks,
@@ -120,19 +121,6 @@ def pair_np(om_l, om_r, cams, F) -> list[tuple[int, int]]:
 
 
 # ------------------------------------------------------------------ position and yaw
-def centroid_stereo_np(P0, P1, c0, c1) -> np.ndarray:
-    """``binjax.recycle.centroid_stereo``: (X, Y, Z) of two centroids, ``pinv(A) b``."""
-    A, b = [], []
-    for P, c in ((P0, c0), (P1, c1)):
-        A += [c[0] * P[2, :3] - P[0, :3], c[1] * P[2, :3] - P[1, :3]]
-        b += [P[0, 3] - c[0] * P[2, 3], P[1, 3] - c[1] * P[2, 3]]
-    return np.linalg.pinv(np.asarray(A)) @ np.asarray(b)
-
-
-#: the secant steps stop once the two plane centroids are this close (m)
-GAP_TOL_M = 1e-12
-
-
 def _polygon_centroid(x, y) -> np.ndarray:
     x1, y1 = np.roll(x, -1), np.roll(y, -1)
     c = x * y1 - x1 * y
@@ -142,39 +130,23 @@ def _polygon_centroid(x, y) -> np.ndarray:
     return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
 
 
-def plane_centroid_np(
-    cams, masks, z0: float, *, iterations: int = 4, offsets=((0, 0), (0, 0))
-) -> np.ndarray:
-    """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m);
-    ``offsets``: (x, y) px of each mask's (0, 0) in its image (a crop's corner)."""
+def plane_centroid_np(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarray:
+    """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m), in
+    closed form; ``offsets``: (x, y) px of each mask's (0, 0) in its image (a crop's corner)."""
     rays = []
     for cam, m, o in zip(cams, masks, offsets, strict=True):
         cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(o, float)
         rays.append((cam.C, cam.normalised(xy) @ cam.R_base_cam.T))
-    base = rays[1][0] - rays[0][0]
-    base = base / np.linalg.norm(base)
-
-    def centroids(Z):
-        out = []
-        for C, u in rays:
-            p = C + ((Z - C[2]) / u[:, 2])[:, None] * u
-            out.append(np.array([*_polygon_centroid(p[:, 0], p[:, 1]), Z]))
-        return out
-
-    def gap(Z):
-        a, b = centroids(Z)
-        return float((a - b)[:2] @ base[:2])
-
-    z_a, z_b = z0, z0 + 0.01
-    g_a, g_b = gap(z_a), gap(z_b)
-    for _ in range(iterations):
-        if g_b == g_a or abs(g_b) <= GAP_TOL_M:  # converged: a step on rounding noise
-            break  # would divide noise by noise and throw Z anywhere
-        z_a, z_b = z_b, z_b - g_b * (z_b - z_a) / (g_b - g_a)
-        g_a, g_b = g_b, gap(z_b)
-    a, b = centroids(z_b)
-    return 0.5 * (a + b)
+    (C0, u0), (C1, u1) = rays
+    g0 = _polygon_centroid(u0[:, 0] / u0[:, 2], u0[:, 1] / u0[:, 2])
+    g1 = _polygon_centroid(u1[:, 0] / u1[:, 2], u1[:, 1] / u1[:, 2])
+    base = (C1 - C0)[:2] / np.linalg.norm((C1 - C0)[:2])
+    A = (C0[:2] - C0[2] * g0 - C1[:2] + C1[2] * g1) @ base
+    B = (g0 - g1) @ base
+    Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
+    c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
+    return np.array([*(0.5 * (c0 + c1)), Z])
 
 
 def moment_angle(mask: np.ndarray) -> float:
@@ -200,26 +172,19 @@ _PERIMETER_WEIGHTS[[21, 33]] = math.sqrt(2.0)
 _PERIMETER_WEIGHTS[[13, 23]] = (1.0 + math.sqrt(2.0)) / 2.0
 
 
-def _shifted(x, dr: int, dc: int):
-    h, w = x.shape
-    p = np.pad(x, 1)
-    return p[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
+_CODE_KERNEL = np.array([[10, 2, 10], [2, 1, 2], [10, 2, 10]], np.float32)
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
 def shape_np(mask: np.ndarray) -> list[float]:
     """``binjax.texture.shape_features``: area, perimeter (skimage's, 4-connectivity),
     circularity ``4 pi A / P^2`` and ``A / P`` (px, px, 1, px)."""
-    m = np.asarray(mask, bool)
-    eroded = m.copy()
-    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-        eroded &= _shifted(m, dr, dc)
-    border = (m & ~eroded).astype(np.int64)
-    code = border.copy()
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if (dr, dc) != (0, 0):
-                code += (2 if dr == 0 or dc == 0 else 10) * _shifted(border, dr, dc)
-    perimeter = float(np.bincount(code.reshape(-1), minlength=50)[:50] @ _PERIMETER_WEIGHTS)
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    eroded = cv2.erode(m, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    border = (m - eroded).astype(np.float32)
+    code = cv2.filter2D(border, -1, _CODE_KERNEL, borderType=cv2.BORDER_CONSTANT)
+    code = np.rint(code[border > 0]).astype(np.int64)  # the border pixels' codes (exact)
+    perimeter = float(np.bincount(code, minlength=50)[:50] @ _PERIMETER_WEIGHTS)
     area = float(m.sum())
     if perimeter <= 0:
         return [area, perimeter, 0.0, 0.0]
@@ -232,38 +197,37 @@ def glcm_paper_np(q: np.ndarray, mask: np.ndarray, levels: int) -> list[float]:
     GLCM at distance 1 of the masked pixels."""
     h, w = q.shape
     L = levels
+    Ps = []
+    for dr, dc in ANGLES_RC:
+        r0, r1, c0, c1 = max(0, -dr), min(h, h - dr), max(0, -dc), min(w, w - dc)
+        a, b = q[r0:r1, c0:c1], q[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        ok = mask[r0:r1, c0:c1] & mask[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        Ps.append(np.bincount(a[ok] * L + b[ok], minlength=L * L))
+    P = np.asarray(Ps, np.float64).reshape(4, L, L)
+    P = P + P.transpose(0, 2, 1)
+    s = P.sum(axis=(1, 2), keepdims=True)
+    p = P / np.where(s == 0, 1.0, s)
     g = np.arange(L, dtype=np.float64)
     I, J = g[:, None], g[None, :]  # noqa: E741
     absdiff = np.abs(I - J)
     off = absdiff > 0
     idm_w = np.where(off, 1.0 / np.where(off, absdiff, 1.0) ** 2, 0.0)
-    feats = []
-    for dr, dc in ANGLES_RC:
-        r0, r1, c0, c1 = max(0, -dr), min(h, h - dr), max(0, -dc), min(w, w - dc)
-        a, b = q[r0:r1, c0:c1], q[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-        ok = mask[r0:r1, c0:c1] & mask[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-        P = np.bincount((a[ok] * L + b[ok]).astype(np.int64), minlength=L * L)
-        P = P.reshape(L, L).astype(np.float64)
-        P = P + P.T
-        s = P.sum()
-        p = P / (s if s else 1.0)
-        asm = float(np.sum(p * p))
-        pos = p > 0
-        entropy = float(-np.sum(np.where(pos, p * np.log(np.where(pos, p, 1.0)), 0.0)))
-        mu = float(np.sum(I * p))
-        var = float(np.sum(p * (I - mu) ** 2))
-        std = math.sqrt(var)
-        corr = 1.0 if std < _STD_EPS else float(np.sum(p * (I - mu) * (J - mu))) / var
-        feats.append([
-            asm,
-            entropy,
-            float(np.sum(absdiff**2 * p)),
-            float(np.sum(idm_w * p)),
-            corr,
-            float(np.sum(p / (1.0 + absdiff))),
-            float(np.sum((I + J - 2.0 * mu) ** 2 * p)),
-        ])  # fmt: skip
-    return np.mean(np.asarray(feats), axis=0).tolist()
+    pos = p > 0
+    mu = np.sum(I * p, axis=(1, 2))
+    di = I - mu[:, None, None]
+    var = np.sum(p * di**2, axis=(1, 2))
+    cov = np.sum(p * di * (J - mu[:, None, None]), axis=(1, 2))
+    flat = np.sqrt(var) < _STD_EPS
+    feats = np.stack([
+        np.sum(p * p, axis=(1, 2)),
+        -np.sum(np.where(pos, p * np.log(np.where(pos, p, 1.0)), 0.0), axis=(1, 2)),
+        np.sum(absdiff**2 * p, axis=(1, 2)),
+        np.sum(idm_w * p, axis=(1, 2)),
+        np.where(flat, 1.0, cov / np.where(flat, 1.0, var)),
+        np.sum(p / (1.0 + absdiff), axis=(1, 2)),
+        np.sum((I + J - 2.0 * mu[:, None, None]) ** 2 * p, axis=(1, 2)),
+    ], axis=1)  # fmt: skip
+    return feats.mean(axis=0).tolist()
 
 
 def features_np(gray: np.ndarray, mask: np.ndarray, *, levels: int) -> np.ndarray:
@@ -388,18 +352,16 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
             o["reason"] = "partial: the object crosses an image border (its outline is cut)"
             continue
         mr, off_r = object_crop(om[1], b)
-        cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
-        z0 = float(centroid_stereo_np(cams[0].P, cams[1].P, cl, cr)[2])
-        p = plane_centroid_np(cams, (ml, mr), z0, offsets=((x0, y0), off_r))
+        cl = om[0].centroids[a - 1]
+        p = plane_centroid_np(cams, (ml, mr), offsets=((x0, y0), off_r))
         try:
             theta = hough_orientation(ml)
         except InputError:
             theta = moment_angle(ml)
         yaw = yaw_np(cams[0], cl, theta, float(p[2]))
-        rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
         z_cam = (cams[0].T_cam_base[:3, :3] @ p + cams[0].T_cam_base[:3, 3])[2]
         px_m = z_cam / np.mean(cameras[0].intrinsics[:2])
-        foot = np.sort(rect[1])[::-1] * 1e3 * px_m
+        foot = footprint_px(ml) * 1e3 * px_m
         crop = np.ascontiguousarray(left[y0 : y0 + ml.shape[0], x0 : x0 + ml.shape[1]])
         gray = np.mean(crop, axis=2).round().astype(np.uint8)
         X = features_np(gray, ml, levels=levels)

@@ -34,6 +34,7 @@ from ._belt_levels import stretch_lut as stretch_lut
 from ._belt_masks import RULES as RULES
 from ._belt_masks import ObjectMasks as ObjectMasks
 from ._belt_masks import SegmentOptions as SegmentOptions
+from ._belt_masks import footprint_px as footprint_px
 from ._belt_masks import object_crop as object_crop
 from ._belt_masks import object_masks as object_masks
 from ._belt_masks import touches_border as touches_border
@@ -92,6 +93,7 @@ __all__ = [
     "SegmentOptions",
     "object_masks",
     "object_crop",
+    "footprint_px",
     "touches_border",
     "hough_orientation",
     "DETECTION_THRESHOLD",

@@ -313,3 +313,12 @@ def touches_border(om: ObjectMasks, label: int) -> bool:
     x0, y0, x1, y1 = (int(v) for v in om.boxes[label - 1])
     h, w = om.labels.shape
     return x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h
+
+
+def footprint_px(mask: np.ndarray) -> np.ndarray:
+    """(2,) float64 px: the sides (long first) of the mask's minimum-area rectangle of pixel
+    centres (``cv2.minAreaRect``), from its outer outline (the hull of the outline's pixel
+    centres is the hull of all of them: the same rectangle at a fraction of the points)."""
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    pts = np.concatenate([c[:, 0, :] for c in cs]).astype(np.float32)
+    return np.sort(np.asarray(cv2.minAreaRect(pts)[1], np.float64))[::-1]

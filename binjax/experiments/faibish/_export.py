@@ -13,8 +13,8 @@ class and whether it is paper).
 
 ``sort_frame`` is the JAX path of one frame, object for object as the runtime's
 ``binjax.runtime._sorting.sorting_locate``: the same segmentation (``binjax.vision``), the
-pairing, ``centroid_stereo`` then ``describe_object`` (plane-centroid stereo, orientation,
-footprint, features), ``decide`` and ``choose_cells``.
+pairing, ``describe_object`` (plane-centroid stereo, orientation, footprint, features),
+``decide`` and ``choose_cells``.
 """
 
 import functools
@@ -31,11 +31,9 @@ from ...base import tool_pose
 from ...classify import ALPHA, CELL_MM, UNKNOWN, choose_cells, decide
 from ...recycle import (
     SegmentOptions,
-    centroid_stereo,
     fundamental_matrix,
     object_masks,
     pair_objects,
-    projection_matrix,
     touches_border,
 )
 from ...synth import PAPER_LABELS, SORT_CLASSES, belt_003, sort_frames
@@ -62,9 +60,6 @@ def belt_velocity(cfg: Config) -> np.ndarray:
     return cfg.belt_speed_m_s * np.asarray(belt_003().T, np.float64)[:3, 0]
 
 
-_stereo = jax.jit(centroid_stereo)
-
-
 def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
     """Every left blob of one frame, classified, most downstream first (JAX path).
 
@@ -81,7 +76,6 @@ def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
     seg = segment_options(cfg)
     om = [object_masks(images_bgr[c], refs_bgr[c], options=seg) for c in range(2)]
     pairs = dict(pair_objects(om[0], om[1], cams, fundamental_matrix(cams)))
-    P = [projection_matrix(c) for c in cams]
     v = belt_velocity(cfg)
     out = []
     for a in range(1, om[0].n + 1):
@@ -91,9 +85,7 @@ def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
         ):  # unpaired, or an outline cut
             out.append({"pick": False, "label": UNKNOWN, "p_base_m": None, "T_base_tool": None})
             continue
-        cl, cr = om[0].centroids[a - 1], om[1].centroids[b - 1]
-        z0 = float(np.asarray(_stereo(*P, cl, cr))[2])
-        d = describe_object(cams, om, a, b, images_bgr[0], levels=cfg.levels, z0=z0, bgr=True)
+        d = describe_object(cams, om, a, b, images_bgr[0], levels=cfg.levels, bgr=True)
         X = np.concatenate([d["features"], d["colour"]])[None]
         dec = decide(lda, X, threshold=cfg.cost_threshold)
         label, cost = int(dec.label[0]), float(dec.cost[0])

@@ -13,6 +13,7 @@ from ...errors import InputError
 from ...recycle import (
     SegmentOptions,
     centroid_stereo,
+    footprint_px,
     fundamental_matrix,
     hough_orientation,
     moment_orientation,
@@ -119,8 +120,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             s0 = time.perf_counter()
             pos["paper"][i] = np.asarray(_stereo(*P["binjax"], cl, cr))
             pos["measured"][i] = np.asarray(_stereo(*P["measured"], cl, cr))
-            z0 = float(pos["paper"][i][2])  # the secant steps start at the paper's height
-            d = describe_object(cams, om, a, b, images[0], levels=cfg.levels, z0=z0, bgr=False)
+            d = describe_object(cams, om, a, b, images[0], levels=cfg.levels, bgr=False)
             pos["binjax"][i] = d["p_base"]
             n_moment += d["moment"]
             for m in ("binjax", "measured"):
@@ -136,9 +136,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             to, tf = to + t["orient"], tf + t["features"]
             # the true chain (a diagnosis row, not timed)
             (ml, ol), (mr, orr) = object_crop(om[0], a), object_crop(om[1], b)
-            pos["truth"][i] = plane_centroid_stereo(
-                chains["truth"], (ml, mr), z0, offsets=(ol, orr)
-            )
+            pos["truth"][i] = plane_centroid_stereo(chains["truth"], (ml, mr), offsets=(ol, orr))
         for name, v in (
             ("segment", t1 - t0),
             ("pair", t2 - t1),
@@ -169,7 +167,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
 _stereo = jax.jit(centroid_stereo)
 
 
-def describe_object(cams, om, a: int, b: int, image, *, levels: int, z0: float, bgr: bool) -> dict:
+def describe_object(cams, om, a: int, b: int, image, *, levels: int, bgr: bool) -> dict:
     """binjax's view of one paired object: the plane-centroid position, the orientation, the
     footprint and the features (the steps the runtime's ``sorting`` kind repeats in numpy),
     on the object's box only (every step is unchanged by the crop).
@@ -178,7 +176,7 @@ def describe_object(cams, om, a: int, b: int, image, *, levels: int, z0: float, 
         cams: (left, right) CameraModel with ``rt_cam_ref`` in the base frame.
         om: the two images' ObjectMasks; a, b: the left and right labels of the object.
         image: (H, W, 3) uint8 left colour image (``bgr``: BGR, else RGB as rendered).
-        levels: GLCM levels. z0: the secant steps' first height (m, base).
+        levels: GLCM levels.
 
     Returns:
         dict ``p_base`` (3,) m, ``theta`` (image rad), ``yaw`` (base rad, modulo pi),
@@ -189,7 +187,7 @@ def describe_object(cams, om, a: int, b: int, image, *, levels: int, z0: float, 
     (ml, ol), (mr, orr) = object_crop(om[0], a), object_crop(om[1], b)
     cl = np.asarray(om[0].centroids[a - 1])
     s0 = time.perf_counter()
-    p = plane_centroid_stereo(cams, (ml, mr), z0, offsets=(ol, orr))
+    p = plane_centroid_stereo(cams, (ml, mr), offsets=(ol, orr))
     s1 = time.perf_counter()
     moment = False
     try:
@@ -197,8 +195,7 @@ def describe_object(cams, om, a: int, b: int, image, *, levels: int, z0: float, 
     except InputError:  # no straight edge (a ragged or tiny blob): the moments' axis
         theta, moment = float(moment_orientation(ml)), True
     yaw = yaw_on_plane(cams[0], cl, theta, p[2])
-    rect = cv2.minAreaRect(np.argwhere(ml)[:, ::-1].astype(np.float32))
-    foot = np.sort(rect[1])[::-1] * 1e3 * _px_size_m(cams[0], p)
+    foot = footprint_px(ml) * 1e3 * _px_size_m(cams[0], p)
     s2 = time.perf_counter()
     x0, y0 = ol
     crop = image[y0 : y0 + ml.shape[0], x0 : x0 + ml.shape[1]]
