@@ -141,7 +141,7 @@ def test_quick_metrics_and_report_consistent(quick):
     m = quick.metrics
     for k in ("paper_missed_rate", "nonpaper_as_paper_rate", "paper_correct_rate_fused",
               "position_error_mm_median", "orientation_error_deg_median", "subframe_time_ms",
-              "purity", "picks_per_minute"):  # fmt: skip
+              "subframe_time_ms_runtime", "purity", "picks_per_minute"):  # fmt: skip
         assert k in m and m[k]["value"] is not None and np.isfinite(m[k]["value"]), k
     r = quick.results
     assert m["paper_missed_rate"]["value"] == r["classifiers"]["fisher"]["paper_missed_rate"]
@@ -153,6 +153,10 @@ def test_quick_metrics_and_report_consistent(quick):
     assert "paper 003 (Fisher)" in md and "ZenRobotics" in md and "80 ms" in md
     assert f"{100 * r['fusion']['paper_correct_rate_fused']:.1f} %" in md
     assert "classes_positions" in quick.figures
+    rt = r["timing"]["runtime"]
+    assert rt["frames"] >= 1 and m["subframe_time_ms_runtime"]["value"] == rt["subframe_time_ms"]
+    assert f"{rt['subframe_time_ms']:.2f} ms per occupied sub-frame" in md
+    assert {"export.json", "weights.npz", "frames", "golden-locate.json"} <= set(quick.run_files)
 
 
 def test_bad_config_is_refused():

@@ -95,7 +95,7 @@ from ._config import QUICK as QUICK
 from ._config import SMOKE as SMOKE
 from ._config import Config as Config
 from ._config import check_config as check_config
-from ._export import run_files
+from ._export import run_files, time_runtime
 from ._figures import _figure, _frame_figure
 from ._observe import observe as observe
 
@@ -258,6 +258,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "occupied_subframes_median": float(np.median(ot["occupied_subframes"])),
         "share": {k: float(np.sum(tm[k][1:]) / max(np.sum(per_frame), 1e-12)) for k in tm},
         "decide_ms_per_object": 1e3 * t_decide,
+        # the deployable path: the runtime's sorting kind on the first rendered frames
+        "runtime": time_runtime(ot["frames"], ot["references"], cal, lda_bj, cfg),
     }
     rep = cal["report"]
     fr = table["fisher"]
@@ -397,12 +399,17 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         f"Paper: position error (12, 20, 2) mm, 2 deg. Orientation (objects with L / W >= 1.15,"
         f" {int(elong.sum())}): median {np.median(yaw['binjax']):.2f} deg calibrated,"
         f" {np.median(yaw['measured']):.2f} deg measured transform.\n",
-        f"Timing (warm frames, median): {timing['frame_ms_median']:.1f} ms a frame,"
+        f"Timing of the JAX path (warm frames, median): {timing['frame_ms_median']:.1f} ms a frame,"
         f" {timing['subframe_time_ms']:.2f} ms per occupied sub-frame (paper: 80 ms per"
         " sub-frame; binjax's target 1 ms: "
         f"{'met' if timing['subframe_time_ms'] <= 1 else 'NOT met'}); shares "
         + ", ".join(f"{k} {100 * v:.0f} %" for k, v in timing["share"].items())
         + ".\n",
+        f"The runtime's sorting kind (numpy + OpenCV, binjax's row; the bundle this run"
+        f" exports), warm on {timing['runtime']['frames']} of these frames (best of 3):"
+        f" {timing['runtime']['frame_ms_median']:.1f} ms a frame,"
+        f" {timing['runtime']['subframe_time_ms']:.2f} ms per occupied sub-frame (target 1 ms:"
+        f" {'met' if timing['runtime']['subframe_time_ms'] <= 1 else 'NOT met'}).\n",
         f"Wall time {elapsed:.1f} s.\n",
         "Claims:\n\n" + "\n".join(f"- {text[k]}: {verdict[v]}" for k, v in hold.items()) + "\n",
     ]
@@ -431,6 +438,9 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             float(np.median(yaw["binjax"])), "deg", PAPER_ORIENTATION_DEG
         ),
         "subframe_time_ms": metric(timing["subframe_time_ms"], "ms", PAPER_SUBFRAME_MS),
+        "subframe_time_ms_runtime": metric(
+            timing["runtime"]["subframe_time_ms"], "ms", PAPER_SUBFRAME_MS
+        ),
         "purity": metric(line["purity"], "rate", 0.98),
         "picks_per_minute": metric(line["picks_per_minute"], "picks/min", 60.0),
         "purity_binjax": metric(line_bj["purity"], "rate", 0.98),

@@ -236,3 +236,42 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
         "frames": write_frames,
     }
     return files
+
+
+def time_runtime(frames_rgb, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
+    """The runtime's ``sorting`` pipeline (numpy + OpenCV) timed warm on rendered frames, with
+    the bundle's inputs this run exports.
+
+    Returns:
+        dict ``frame_ms_median`` and ``subframe_time_ms`` (the median over frames of the
+        frame's time over its occupied sub-frames in the left image), ``frames``.
+    """
+    import time
+
+    from ...runtime import CameraNP
+    from ...runtime._sorting import sorting_locate
+
+    cams = [CameraNP(c.lensmodel, np.asarray(c.intrinsics, float), tuple(c.imagersize),
+                     np.asarray(c.rt_cam_ref, float)) for c in cal["cameras"]]  # fmt: skip
+    refs = [cv2.cvtColor(x, cv2.COLOR_RGB2BGR) for x in refs_rgb]
+    w = {"reference_left": refs[0], "reference_right": refs[1], **lda_weights(lda)}
+    config = pipeline_config(cfg, cfg.latency_s)
+    tr = {"T_base_cam0": np.asarray(cal["T_base_cam0"], float)}
+    seg = segment_options(cfg)
+    per_frame, per_sub = [], []
+    for im in frames_rgb:
+        pair = [cv2.cvtColor(im[c], cv2.COLOR_RGB2BGR) for c in (0, 1)]
+        sorting_locate(*pair, config=config, weights=w, cameras=cams, transforms=tr)  # warm
+        ts = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            sorting_locate(*pair, config=config, weights=w, cameras=cams, transforms=tr)
+            ts.append(time.perf_counter() - t0)
+        occ = int(object_masks(pair[0], refs[0], options=seg).occupied.sum())
+        per_frame.append(min(ts))
+        per_sub.append(min(ts) / max(occ, 1))
+    return {
+        "frame_ms_median": float(1e3 * np.median(per_frame)) if per_frame else np.nan,
+        "subframe_time_ms": float(1e3 * np.median(per_sub)) if per_sub else np.nan,
+        "frames": len(per_frame),
+    }

@@ -36,6 +36,9 @@ from ...synth import (
 from ...texture import FEATURE_NAMES, object_features
 from ._config import Config
 
+#: rendered frames kept for timing the runtime on them
+KEEP_FRAMES = 8
+
 
 def _empty_scene():
     return make_scene(np.eye(4)[None], [[0.01, 0.01, 0.01]], bin=belt_003(), valid=[False])
@@ -63,7 +66,8 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     Returns per object (NaN / -1 where it was not found): features (n, 11), mean CIE Lab
     colour of the left image's object pixels (n, 3; OpenCV's 8-bit Lab), positions per
     method (n, 3) base m, yaw error (rad), the estimated footprint (mm), the truth, and the
-    timing of the per-frame stages (s), and the two empty-belt ``references`` (RGB)."""
+    timing of the per-frame stages (s), the two empty-belt ``references`` (RGB) and the
+    first ``KEEP_FRAMES`` rendered ``frames`` (RGB pairs)."""
     r = rig("faibish")
     k_ref, k_lay, k_img = jax.random.split(key, 3)
     refs = [_render(k, _empty_scene(), r, cfg)[0] for k in jax.random.split(k_ref, cfg.n_reference)]
@@ -85,7 +89,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     found = np.zeros(n, bool)
     split_or_merged = n_moment = 0
     times = {"segment": [], "pair": [], "position": [], "orient": [], "features": []}
-    n_sub = []
+    n_sub, kept = [], []
     keys = jax.random.split(k_img, len(frames))
     it = tqdm(frames, desc=desc, disable=not progress)
     for fi, fr in enumerate(it):
@@ -100,6 +104,8 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         pairs = pair_objects(om[0], om[1], cams, F)
         t2 = time.perf_counter()
         n_sub.append(int(np.sum(om[0].occupied)))
+        if len(kept) < KEEP_FRAMES:  # for timing the runtime on the same frames
+            kept.append(images)
         if fi == 0:
             first = {"image": images[0], "objects": om[0], "reference": ref[0]}
         tp = to = tf = 0.0
@@ -160,6 +166,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
         "occupied_subframes": np.asarray(n_sub),
         "n_frames": len(frames),
         "first": first,
+        "frames": kept,
         "references": ref,
     }
 
