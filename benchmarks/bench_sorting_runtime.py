@@ -35,8 +35,7 @@ from binjax.experiments.faibish._export import (
 )
 from binjax.experiments.faibish._observe import _empty_scene, _render
 from binjax.recycle import object_masks, reference_frames
-from binjax.runtime import CameraNP
-from binjax.runtime._sorting import sorting_locate
+from binjax.runtime import CameraNP, get_pipeline
 from binjax.synth import rig, sort_frames, sort_objects
 
 CFG = F.SMOKE
@@ -72,6 +71,8 @@ def main():
     config = pipeline_config(CFG, 0.6)
     w = {"reference_left": ref[0], "reference_right": ref[1], **lda_weights(lda)}
     tr = {"T_base_cam0": T_base_cam0}
+
+    sorting_locate = get_pipeline("sorting")
 
     def runtime(p):
         return sorting_locate(*p, config=config, weights=w, cameras=cams_np, transforms=tr)

@@ -63,6 +63,52 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
+def write_npz(path, arrays: dict) -> None:
+    """``arrays`` (name -> array) as one ``.npz`` file at ``path``."""
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    path.write_bytes(buf.getvalue())
+
+
+def run_dir_files(cameras, spec: dict, weights: dict, golden) -> dict:
+    """The files (name -> writer(path)) every experiment's run directory holds: the cameras
+    (``camera-K.cameramodel``), ``export.json`` (``spec``), ``weights.npz`` and the golden
+    pair with the JAX pipeline's result on it.
+
+    Args:
+        cameras: the ``CameraModel`` s the bundle ships. spec: ``export.json``'s content.
+        weights: name -> array. golden: a function returning ``(left, right, locate)``
+            (called when a golden file is written; the pair may be rendered then).
+    """
+    from ..io import write_cameramodel
+
+    files = {
+        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
+        for k, c in enumerate(cameras)
+    }
+    files |= {
+        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
+        "weights.npz": lambda path: write_npz(path, weights),
+        "golden-left.png": lambda path: path.write_bytes(png_bytes(golden()[0])),
+        "golden-right.png": lambda path: path.write_bytes(png_bytes(golden()[1])),
+        "golden-locate.json": lambda path: path.write_text(
+            json.dumps(golden()[2], indent=1) + "\n"
+        ),
+    }
+    return files
+
+
+def write_frames(path, truth: list[dict], pairs) -> None:
+    """A frames folder for ``binjax serve`` + ``binjax robot-sim``: ``NAME-left.png`` /
+    ``NAME-right.png`` of each pair and ``truth.json`` (``{"frames": truth}``, each frame's
+    ``name`` and objects)."""
+    path.mkdir(parents=True, exist_ok=True)
+    for t, (left, right) in zip(truth, pairs, strict=True):
+        (path / f"{t['name']}-left.png").write_bytes(png_bytes(left))
+        (path / f"{t['name']}-right.png").write_bytes(png_bytes(right))
+    (path / "truth.json").write_text(json.dumps({"frames": truth}, indent=1) + "\n")
+
+
 def run_files(key, world, net, cfg) -> dict:
     """The run directory's files (name -> writer(path)) for the trained ``net``.
 
@@ -94,22 +140,4 @@ def run_files(key, world, net, cfg) -> dict:
                    "locate": "golden-locate.json"},
     }  # fmt: skip
 
-    def write_npz(path):
-        buf = io.BytesIO()
-        np.savez(buf, **weights)
-        path.write_bytes(buf.getvalue())
-
-    from ..io import write_cameramodel
-
-    files = {
-        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
-        for k, c in enumerate(world.rig.cameras)
-    }
-    files |= {
-        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
-        "weights.npz": write_npz,
-        "golden-left.png": lambda path: path.write_bytes(png_bytes(left)),
-        "golden-right.png": lambda path: path.write_bytes(png_bytes(right)),
-        "golden-locate.json": lambda path: path.write_text(json.dumps(locate, indent=1) + "\n"),
-    }
-    return files
+    return run_dir_files(world.rig.cameras, spec, weights, lambda: (left, right, locate))

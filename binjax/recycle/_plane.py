@@ -19,13 +19,13 @@ with (0, 0) the centre of the top-left pixel.
 
 import functools
 
-import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..base import T_from_rt, invert_T
 from ..camera import CameraModel, unproject
+from ..vision import outline_px, plane_centroid_from_rays
 from ._position import projection_matrix
 
 
@@ -105,40 +105,15 @@ def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:
     return pairs
 
 
-def _outline_rays(cam: CameraModel, mask, offset=(0, 0)):
-    """(centre (3,), directions (n, 3)) in the base frame of the rays through the mask's
-    outer outline (``cv2.findContours``, every boundary pixel centre, the largest outline),
-    the directions with camera z = 1; ``offset`` (x, y) px: where the mask's (0, 0) is."""
-    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(offset, float)
-    C, R = _pose(cam)
-    return C, _normalised(cam, xy) @ R.T
-
-
-def _polygon_centroid(x, y) -> np.ndarray:
-    """Area centroid of a closed polygon (shoelace)."""
-    x1, y1 = np.roll(x, -1), np.roll(y, -1)
-    c = x * y1 - x1 * y
-    A = 0.5 * np.sum(c)
-    if abs(A) < 1e-18:
-        return np.array([np.mean(x), np.mean(y)])
-    return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
-
-
 def plane_centroid_stereo(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarray:
     """binjax's position of a flat object's top face: the height Z (base frame) at which both
     cameras' outlines, back-projected onto the horizontal plane z = Z, enclose regions with
-    the same centroid.
+    the same centroid (``binjax.vision.plane_centroid_from_rays``: Z in closed form).
 
-    Each outline vertex's ray meets the plane at ``C + (Z - C_z) k`` with ``k = u / u_z``
-    (``u`` the ray, distortion inverted by ``unproject``): the back-projected outline is the
-    polygon ``k`` scaled by ``Z - C_z`` about the point under the camera centre, so its area
-    centroid is ``C_xy + (Z - C_z) g`` with ``g`` the centroid of ``k``, exactly, and the gap
-    between the two cameras' centroids is linear in Z: Z is its root, in closed form. That
-    centroid is the top face's whatever the camera's tilt and distortion (an image centroid is
-    biased by perspective: 0.3-0.6 px in the toed-in camera, 3-10 mm in Z at this rig's 130 px
-    disparity). The gap is taken along the baseline; the faces are assumed horizontal (flat on
-    a level belt).
+    Each outline pixel's ray (distortion inverted by ``unproject``) meets the plane; the cut
+    outline's area centroid is the top face's whatever the camera's tilt and distortion (an
+    image centroid is biased by perspective: 0.3-0.6 px in the toed-in camera, 3-10 mm in Z
+    at this rig's 130 px disparity). The faces are assumed horizontal (flat on a level belt).
 
     Args:
         cams: (left, right) CameraModel, ``rt_cam_ref`` in the base frame.
@@ -149,18 +124,11 @@ def plane_centroid_stereo(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarra
         (3,) float64 base-frame point (m): the mean of the two plane centroids at Z; NaN
         where the two outlines have no parallax along the baseline (no height follows).
     """
-    (C0, u0), (C1, u1) = (
-        _outline_rays(c, m, o) for c, m, o in zip(cams, masks, offsets, strict=True)
-    )
-    g0 = _polygon_centroid(u0[:, 0] / u0[:, 2], u0[:, 1] / u0[:, 2])
-    g1 = _polygon_centroid(u1[:, 0] / u1[:, 2], u1[:, 1] / u1[:, 2])
-    base = (C1 - C0)[:2] / np.linalg.norm((C1 - C0)[:2])
-    # centroid_k(Z) = C_k,xy + (Z - C_k,z) g_k; (centroid_0 - centroid_1) . base = A + Z B
-    A = (C0[:2] - C0[2] * g0 - C1[:2] + C1[2] * g1) @ base
-    B = (g0 - g1) @ base
-    Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
-    c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
-    return np.array([*(0.5 * (c0 + c1)), Z])
+    rays = []
+    for cam, m, o in zip(cams, masks, offsets, strict=True):
+        C, R = _pose(cam)
+        rays.append((C, _normalised(cam, outline_px(m, offset=o)) @ R.T))
+    return plane_centroid_from_rays(rays)
 
 
 def yaw_on_plane(cam: CameraModel, c_px, theta, z_base) -> float:

@@ -40,6 +40,8 @@ from ..vision import (
     hough_orientation,
     object_crop,
     object_masks,
+    outline_px,
+    plane_centroid_from_rays,
     touches_border,
 )
 from ._camera_np import CameraNP
@@ -121,32 +123,12 @@ def pair_np(om_l, om_r, cams, F) -> list[tuple[int, int]]:
 
 
 # ------------------------------------------------------------------ position and yaw
-def _polygon_centroid(x, y) -> np.ndarray:
-    x1, y1 = np.roll(x, -1), np.roll(y, -1)
-    c = x * y1 - x1 * y
-    A = 0.5 * np.sum(c)
-    if abs(A) < 1e-18:
-        return np.array([np.mean(x), np.mean(y)])
-    return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
-
-
 def plane_centroid_np(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarray:
     """``binjax.recycle.plane_centroid_stereo``: the flat top face's centroid (base m), in
     closed form; ``offsets``: (x, y) px of each mask's (0, 0) in its image (a crop's corner)."""
-    rays = []
-    for cam, m, o in zip(cams, masks, offsets, strict=True):
-        cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        xy = max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(o, float)
-        rays.append((cam.C, cam.normalised(xy) @ cam.R_base_cam.T))
-    (C0, u0), (C1, u1) = rays
-    g0 = _polygon_centroid(u0[:, 0] / u0[:, 2], u0[:, 1] / u0[:, 2])
-    g1 = _polygon_centroid(u1[:, 0] / u1[:, 2], u1[:, 1] / u1[:, 2])
-    base = (C1 - C0)[:2] / np.linalg.norm((C1 - C0)[:2])
-    A = (C0[:2] - C0[2] * g0 - C1[:2] + C1[2] * g1) @ base
-    B = (g0 - g1) @ base
-    Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
-    c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
-    return np.array([*(0.5 * (c0 + c1)), Z])
+    rays = [(cam.C, cam.normalised(outline_px(m, offset=o)) @ cam.R_base_cam.T)
+            for cam, m, o in zip(cams, masks, offsets, strict=True)]  # fmt: skip
+    return plane_centroid_from_rays(rays)
 
 
 def moment_angle(mask: np.ndarray) -> float:

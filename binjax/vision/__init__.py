@@ -37,6 +37,8 @@ from ._belt_masks import SegmentOptions as SegmentOptions
 from ._belt_masks import footprint_px as footprint_px
 from ._belt_masks import object_crop as object_crop
 from ._belt_masks import object_masks as object_masks
+from ._belt_masks import outline_px as outline_px
+from ._belt_masks import plane_centroid_from_rays as plane_centroid_from_rays
 from ._belt_masks import touches_border as touches_border
 from ._candidates import Candidate as Candidate
 from ._candidates import CandidateOptions as CandidateOptions
@@ -93,6 +95,8 @@ __all__ = [
     "SegmentOptions",
     "object_masks",
     "object_crop",
+    "outline_px",
+    "plane_centroid_from_rays",
     "footprint_px",
     "touches_border",
     "hough_orientation",

@@ -322,3 +322,49 @@ def footprint_px(mask: np.ndarray) -> np.ndarray:
     cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     pts = np.concatenate([c[:, 0, :] for c in cs]).astype(np.float32)
     return np.sort(np.asarray(cv2.minAreaRect(pts)[1], np.float64))[::-1]
+
+
+def _polygon_centroid(x, y) -> np.ndarray:
+    """Area centroid of a closed polygon (shoelace); the vertices' mean if it has no area."""
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    c = x * y1 - x1 * y
+    A = 0.5 * np.sum(c)
+    if abs(A) < 1e-18:
+        return np.array([np.mean(x), np.mean(y)])
+    return np.array([np.sum((x + x1) * c), np.sum((y + y1) * c)]) / (6.0 * A)
+
+
+def outline_px(mask: np.ndarray, *, offset=(0, 0)) -> np.ndarray:
+    """(n, 2) float64 px: the pixel centres of the mask's largest outer outline
+    (``cv2.findContours``, every boundary pixel), ``offset`` (x, y) added (a crop's corner)."""
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return max(cs, key=cv2.contourArea)[:, 0, :].astype(np.float64) + np.asarray(offset, float)
+
+
+def plane_centroid_from_rays(rays) -> np.ndarray:
+    """The flat face's centroid where two cameras' outline rays, cut by the horizontal plane
+    z = Z, enclose regions with the same centroid (``binjax.recycle.plane_centroid_stereo``).
+
+    Each ray meets the plane at ``C + (Z - C_z) k`` (``k = u / u_z``): the cut outline is the
+    polygon ``k`` scaled by ``Z - C_z`` about the point under the camera centre, so its area
+    centroid is ``C_xy + (Z - C_z) g`` (``g`` the centroid of ``k``) and the two centroids'
+    gap along the baseline is linear in Z: Z is its root, in closed form.
+
+    Args:
+        rays: ``((C0, u0), (C1, u1))``: each camera's centre (3,) and outline rays (n, 3) in
+            the frame whose z is up (m; rays any length, z != 0).
+
+    Returns:
+        (3,) float64: the mean of the two centroids at Z, and Z; NaN where the outlines have
+        no parallax along the baseline.
+    """
+    (C0, u0), (C1, u1) = rays
+    g0 = _polygon_centroid(u0[:, 0] / u0[:, 2], u0[:, 1] / u0[:, 2])
+    g1 = _polygon_centroid(u1[:, 0] / u1[:, 2], u1[:, 1] / u1[:, 2])
+    base = (C1 - C0)[:2] / np.linalg.norm((C1 - C0)[:2])
+    # centroid_k(Z) = C_k,xy + (Z - C_k,z) g_k; (centroid_0 - centroid_1) . base = A + Z B
+    A = (C0[:2] - C0[2] * g0 - C1[:2] + C1[2] * g1) @ base
+    B = (g0 - g1) @ base
+    Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
+    c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
+    return np.array([*(0.5 * (c0 + c1)), Z])

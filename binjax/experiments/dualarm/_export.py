@@ -9,14 +9,11 @@ golden pair with the JAX locator's pick on it, and ``frames/``: rendered pairs
 (``NNNN-left.png`` / ``NNNN-right.png``) with ``truth.json`` (every object's pose and size).
 """
 
-import io
-import json
-
 import jax
 import numpy as np
 
 from ...synth import bin_002, dualarm_pile
-from .._hema_export import png_bytes, safety_envelope
+from .._hema_export import run_dir_files, safety_envelope, write_frames
 from ._cell import Cell, locate, render
 from ._settings import Config
 
@@ -87,30 +84,6 @@ def run_files(key, cell: Cell, cfg: Config, options, *, n_frames: int = 3) -> di
     maps = dict(zip(MAP_NAMES, (np.asarray(a, np.float32) for m in cell.maps for a in m),
                     strict=True))  # fmt: skip
 
-    def write_npz(path):
-        buf = io.BytesIO()
-        np.savez(buf, **maps)
-        path.write_bytes(buf.getvalue())
-
-    def write_frames(path):
-        path.mkdir(parents=True, exist_ok=True)
-        for t, (left, right) in zip(truth, pairs, strict=True):
-            (path / f"{t['name']}-left.png").write_bytes(png_bytes(left))
-            (path / f"{t['name']}-right.png").write_bytes(png_bytes(right))
-        (path / "truth.json").write_text(json.dumps({"frames": truth}, indent=1) + "\n")
-
-    from ...io import write_cameramodel
-
-    files = {
-        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
-        for k, c in enumerate(cell.cameras)
-    }
-    files |= {
-        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
-        "weights.npz": write_npz,
-        "golden-left.png": lambda path: path.write_bytes(png_bytes(pairs[0][0])),
-        "golden-right.png": lambda path: path.write_bytes(png_bytes(pairs[0][1])),
-        "golden-locate.json": lambda path: path.write_text(json.dumps(golden, indent=1) + "\n"),
-        "frames": write_frames,
-    }
+    files = run_dir_files(cell.cameras, spec, maps, lambda: (pairs[0][0], pairs[0][1], golden))
+    files["frames"] = lambda path: write_frames(path, truth, pairs)
     return files

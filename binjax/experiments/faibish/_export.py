@@ -18,8 +18,6 @@ pairing, ``describe_object`` (plane-centroid stereo, orientation, footprint, fea
 """
 
 import functools
-import io
-import json
 import math
 
 import cv2
@@ -37,7 +35,7 @@ from ...recycle import (
     touches_border,
 )
 from ...synth import PAPER_LABELS, SORT_CLASSES, belt_003, sort_frames
-from .._hema_export import png_bytes
+from .._hema_export import run_dir_files, write_frames
 from ._config import Config
 from ._observe import _render, describe_object
 
@@ -162,7 +160,6 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
         refs_rgb: (left, right) the empty-belt references (RGB, as rendered).
         n_frames: belt frames in ``frames/``.
     """
-    from ...io import write_cameramodel
     from ...synth import rig
 
     r = rig("faibish")
@@ -210,31 +207,12 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
     }  # fmt: skip
     weights = {"reference_left": refs[0], "reference_right": refs[1], **lda_weights(lda)}
 
-    def write_npz(path):
-        buf = io.BytesIO()
-        np.savez(buf, **weights)
-        path.write_bytes(buf.getvalue())
+    def golden_files():
+        pairs, _, golden = built()
+        return pairs[0][0], pairs[0][1], golden
 
-    def write_frames(path):
-        pairs, truth, _ = built()
-        path.mkdir(parents=True, exist_ok=True)
-        for t, (left, right) in zip(truth, pairs, strict=True):
-            (path / f"{t['name']}-left.png").write_bytes(png_bytes(left))
-            (path / f"{t['name']}-right.png").write_bytes(png_bytes(right))
-        (path / "truth.json").write_text(json.dumps({"frames": truth}, indent=1) + "\n")
-
-    files = {
-        f"camera-{k}.cameramodel": (lambda path, c=c: write_cameramodel(path, c))
-        for k, c in enumerate(cal["cameras"])
-    }
-    files |= {
-        "export.json": lambda path: path.write_text(json.dumps(spec, indent=1) + "\n"),
-        "weights.npz": write_npz,
-        "golden-left.png": lambda path: path.write_bytes(png_bytes(built()[0][0][0])),
-        "golden-right.png": lambda path: path.write_bytes(png_bytes(built()[0][0][1])),
-        "golden-locate.json": lambda path: path.write_text(json.dumps(built()[2], indent=1) + "\n"),
-        "frames": write_frames,
-    }
+    files = run_dir_files(cal["cameras"], spec, weights, golden_files)
+    files["frames"] = lambda path: write_frames(path, built()[1], built()[0])
     return files
 
 
@@ -248,8 +226,9 @@ def time_runtime(frames_rgb, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
     """
     import time
 
-    from ...runtime import CameraNP
-    from ...runtime._sorting import sorting_locate
+    from ...runtime import CameraNP, get_pipeline
+
+    sorting_locate = get_pipeline("sorting")
 
     cams = [CameraNP(c.lensmodel, np.asarray(c.intrinsics, float), tuple(c.imagersize),
                      np.asarray(c.rt_cam_ref, float)) for c in cal["cameras"]]  # fmt: skip
