@@ -87,7 +87,13 @@ from ...synth import (
 from .._report import ExperimentResult, metric, table_md
 from ._calib import calibrate_cube
 from ._classify import _class_list, fit_classifiers, fit_delay_window, probe_objects, rates
-from ._config import CLASSIFIER_TEXT, PAPER_ORIENTATION_DEG, PAPER_POSITION_MM, PAPER_RATES
+from ._config import (
+    CLASSIFIER_TEXT,
+    PAPER_ORIENTATION_DEG,
+    PAPER_POSITION_MM,
+    PAPER_RATES,
+    SCARA_TARGET,
+)
 from ._config import CLASSIFIERS as CLASSIFIERS
 from ._config import NAME as NAME
 from ._config import PAPER_SUBFRAME_MS as PAPER_SUBFRAME_MS
@@ -217,6 +223,10 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "binjax plane-centroid stereo, calibrated chain, belt predicted": ot["positions"]["binjax"]
         + cfg.latency_s * v_belt,
         "paper centroids, measured transform, no belt prediction": ot["positions"]["measured"],
+        "binjax plane-centroid stereo, the SCARA's eye-to-hand chain, belt predicted": ot[
+            "positions"
+        ]["scara"]
+        + cfg.latency_s * v_belt,
         "binjax plane-centroid stereo, TRUE chain, belt predicted (diagnosis)": ot["positions"][
             "truth"
         ]
@@ -288,6 +298,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "ablation_paper_scale": abl["|e| median (mm)"] >= 3 * bj_rows["|e| median (mm)"],
         "msr": msr_stats["windows_mean_10ns_off"] > 0 and msr_stats["msr_abs_error_ns_p90"] <= 2.0,
         "no_unknown_picked": line["unknown_picked"] == 0 and line_bj["unknown_picked"] == 0,
+        "scara_handeye": rep["scara_refused_without_height"] is not None
+        and rep["scara_handeye_t_error_mm"] <= 1e3 * cfg.scara_height_error_m + 1.0,
     }
     text = {
         "tsai_f_within_1pct": "Tsai's two steps (one view per camera) recover f within 1 %",
@@ -302,6 +314,9 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "msr": "MSR filter within 2 ns of the true delay (90 % of windows) on the windows where"
         " impulse outliers put the plain mean >= 10 ns off",
         "no_unknown_picked": "no object the classifier could not label is picked",
+        "scara_handeye": "the SCARA's eye-to-hand fit is refused without a measurement of its"
+        " unobservable z, and with the target height measured is within the height's error"
+        " + 1 mm of the truth",
     }
     elapsed = time.perf_counter() - t_start
     verdict = {None: "reported, not claimed (quick run)", True: "holds", False: "NOT MET"}
@@ -365,7 +380,13 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         f" {', '.join(f'{e:.3f}' for e in rep['rms_px_cv2'])} px; hand-eye (eye-to-hand)"
         f" {rep['handeye_t_error_mm']:.2f} mm, {rep['handeye_R_error_deg']:.3f} deg off the"
         f" truth; the hand-measured transform {rep['measured_t_error_mm']:.1f} mm,"
-        f" {cfg.measured_error[1]} deg off.\n",
+        f" {cfg.measured_error[1]} deg off. The line's SCARA ({SCARA_TARGET} on a wedge on its"
+        f" flange, {rep['scara_views_detected']} views): without a measurement the fit is"
+        f" refused ({'yes' if rep['scara_refused_without_height'] else 'NO'}: the SCARA's z"
+        " rotations leave the translation along z free); with the target height measured"
+        f" {1e3 * cfg.scara_height_error_m:.0f} mm off, eye-to-hand"
+        f" {rep['scara_handeye_t_error_mm']:.2f} mm, {rep['scara_handeye_R_error_deg']:.3f} deg"
+        " off the truth.\n",
         table_md(cls_rows) + "\n",
         f"Condensed NN keeps {clf['cnn_kept']} of {len(li)} learning objects."
         + (

@@ -9,12 +9,13 @@ from ...base import T_from_rt, invert_T, rt_from_T
 from ...calib import calibrate, calibrate_handeye, calibrate_tsai
 from ...camera import CameraModel
 from ...detect import detect
+from ...errors import InputError
 from ...synth import (
     rig,
     synth_calib_capture,
 )
 from ...targets import load_target
-from ._config import CUBE, Config
+from ._config import CUBE, SCARA_TARGET, Config
 
 
 def _in_base(cam0: CameraModel, cam1: CameraModel, T_base_cam0: np.ndarray):
@@ -36,12 +37,56 @@ def _perturb(T: np.ndarray, mm: float, deg: float, rng) -> np.ndarray:
     return out
 
 
+def scara_handeye(cfg: Config, key, camera: CameraModel, *, progress: bool = True) -> dict:
+    """The fixed pair's eye-to-hand transform from the line's own SCARA: ``SCARA_TARGET`` on
+    a wedge on its flange (``synth_calib_capture(robot="scara4")``), camera 0's views, and
+    ``calibrate_handeye`` with binjax's intrinsics. SCARA motion rotates about z only, so the
+    translation along z is unobservable from images and poses: the fit without a measurement
+    is refused (``InputError``, recorded), and the target's height on the flange, measured
+    ``scara_height_error_m`` off, resolves it (``target_height_m``).
+
+    Returns:
+        dict ``T_base_cam0`` (4, 4), ``T_true`` (4, 4), ``refused_without_height`` (the
+        refusal's first words, or None if it was not refused), ``views_detected``.
+    """
+    k_cap, k_h = jax.random.split(key)
+    cap = synth_calib_capture(k_cap, SCARA_TARGET, rig=rig("faibish"), robot="scara4",
+                              n=cfg.scara_views, supersample=cfg.cube_supersample,
+                              progress=progress)  # fmt: skip
+    t = load_target(SCARA_TARGET)
+    n_v = cap.images.shape[0]
+    q, seen = np.zeros((n_v, len(t.points), 2)), np.zeros((n_v, len(t.points)))
+    for v in range(n_v):
+        d = detect(cap.images[v, 0], t, name=f"scara-view{v}")
+        if d.ok:
+            q[v, d.ids], seen[v, d.ids] = d.q, 1.0
+    args = dict(mode="eye-to-hand", intrinsics=np.asarray(camera.intrinsics),
+                lensmodel=camera.lensmodel, imagersize=camera.imagersize)  # fmt: skip
+    refused = None
+    try:
+        calibrate_handeye(q, seen, t.points, cap.T_base_flange_reported, **args)
+    except InputError as err:
+        refused = str(err).split(";")[0]
+    h_true = float(np.asarray(cap.trajectory.T_anchor_target)[2, 3])
+    sign = float(np.sign(np.asarray(jax.random.normal(k_h, ())))) or 1.0
+    h = h_true + sign * cfg.scara_height_error_m
+    he = calibrate_handeye(q, seen, t.points, cap.T_base_flange_reported, target_height_m=h,
+                           **args)  # fmt: skip
+    T_true = np.asarray(cap.trajectory.T_mount_cam0)
+    return {
+        "T_base_cam0": np.asarray(he.T_hand_eye),
+        "T_true": T_true,
+        "refused_without_height": refused,
+        "views_detected": int(np.sum(seen.sum(1) > 0)),
+    }
+
+
 def calibrate_cube(cfg: Config, key, *, progress: bool = True) -> dict:
     """Cube views -> Tsai per camera (paper), the binjax rig and hand-eye, the true rig and
     the hand-measured ablation; ``chains``: every camera pair with ``rt_cam_ref`` in the base
     frame; ``cameras`` / ``T_base_cam0``: binjax's rig (camera 0 the reference) and hand-eye."""
     true_rig = rig("faibish")
-    k_cap, k_meas = jax.random.split(key)
+    k_cap, k_meas, k_scara = jax.random.split(key, 3)
     cap = synth_calib_capture(
         k_cap,
         CUBE,
@@ -110,11 +155,14 @@ def calibrate_cube(cfg: Config, key, *, progress: bool = True) -> dict:
         e = mono.errors[0][mono.seen[0] > 0]
         rms_bj.append(float(np.sqrt(np.mean(np.sum(e**2, -1)))))
     truth = _in_base(true_rig.cameras[0], true_rig.cameras[1], T_true)
+    sc = scara_handeye(cfg, k_scara, cal.cameras[0], progress=progress)
     chains = {
         "truth": truth,
         "binjax": _in_base(cal.cameras[0], cal.cameras[1], np.asarray(he.T_hand_eye)),
         "measured": _in_base(cal.cameras[0], cal.cameras[1], T_meas),
+        "scara": _in_base(cal.cameras[0], cal.cameras[1], sc["T_base_cam0"]),
     }
+    dRs = sc["T_base_cam0"][:3, :3] @ sc["T_true"][:3, :3].T
     T_bj = np.asarray(he.T_hand_eye)
     dR = T_bj[:3, :3] @ T_true[:3, :3].T
     f_err = [
@@ -144,5 +192,11 @@ def calibrate_cube(cfg: Config, key, *, progress: bool = True) -> dict:
             "handeye_R_error_deg": float(np.degrees(np.linalg.norm(cv2.Rodrigues(dR)[0]))),
             "measured_t_error_mm": float(1e3 * np.linalg.norm(T_meas[:3, 3] - T_true[:3, 3])),
             "baseline_m": float(np.linalg.norm(np.asarray(cal.cameras[1].rt_cam_ref[3:]))),
+            "scara_handeye_t_error_mm": float(
+                1e3 * np.linalg.norm(sc["T_base_cam0"][:3, 3] - sc["T_true"][:3, 3])
+            ),
+            "scara_handeye_R_error_deg": float(np.degrees(np.linalg.norm(cv2.Rodrigues(dRs)[0]))),
+            "scara_refused_without_height": sc["refused_without_height"],
+            "scara_views_detected": sc["views_detected"],
         },
     }

@@ -6,6 +6,8 @@ from ...errors import InputError
 
 NAME = "faibish"
 CUBE = "circle_cube_500mm"
+#: the SCARA's planar target (a 4-axis arm cannot tilt the cube to show it three faces)
+SCARA_TARGET = "chessboard_9x6_60mm"
 CLASSIFIERS = ("fisher", "nn", "cnn", "perceptron", "mlp")
 CLASSIFIER_TEXT = {
     "fisher": "Fisher LDA (paper: best)",
@@ -42,6 +44,9 @@ class Config:
         timing_jitter_s: std of the pick time's error about the planned one.
         cost_threshold: the decision's threshold (the paper's 1.2).
         measured_error: (mm, deg) of the hand-measured camera-to-robot transform (ablation).
+        scara_views: views of ``SCARA_TARGET`` on the SCARA's flange for its eye-to-hand
+            transform; scara_height_error_m: the error of the target height measured on the
+            flange (the prior that resolves the SCARA's unobservable z).
         probe_noise_ns, probe_outlier_p, probe_outlier_ns: the probe (``probe_reads``).
         arm_cycle_s, probe_s: arm time per pick and per probing.
         mlp_hidden: hidden units of the MLP head.
@@ -62,6 +67,8 @@ class Config:
     timing_jitter_s: float = 0.01
     cost_threshold: float = 1.2
     measured_error: tuple[float, float] = (5.0, 0.5)
+    scara_views: int = 8
+    scara_height_error_m: float = 0.001
     probe_noise_ns: float = 1.0
     probe_outlier_p: float = 0.15
     probe_outlier_ns: tuple[float, float] = (50.0, 200.0)

@@ -77,7 +77,7 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
     n = len(objects)
     feats = np.full((n, len(FEATURE_NAMES)), np.nan)
     colour = np.full((n, 3), np.nan)
-    methods = ("paper", "binjax", "measured", "truth")
+    methods = ("paper", "binjax", "measured", "truth", "scara")
     P = {m: [projection_matrix(c) for c in cams] for m, cams in chains.items()}
     cams = chains["binjax"]
     F = fundamental_matrix(cams)
@@ -140,9 +140,10 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             t = d["times"]
             tp = tp + t["position"] + time.perf_counter() - s0 - sum(t.values())
             to, tf = to + t["orient"], tf + t["features"]
-            # the true chain (a diagnosis row, not timed)
+            # the true chain (a diagnosis row) and the SCARA's eye-to-hand chain, not timed
             (ml, ol), (mr, orr) = object_crop(om[0], a), object_crop(om[1], b)
-            pos["truth"][i] = plane_centroid_stereo(chains["truth"], (ml, mr), offsets=(ol, orr))
+            for m in ("truth", "scara"):
+                pos[m][i] = plane_centroid_stereo(chains[m], (ml, mr), offsets=(ol, orr))
         for name, v in (
             ("segment", t1 - t0),
             ("pair", t2 - t1),
