@@ -178,6 +178,16 @@ def test_reproduce_quick_writes_report(tmp_path, capsys):
         assert set(m) == {"value", "paper", "unit"}
     assert (out / "report.md").read_text().count("![") >= 2
     assert any((out / "figures").glob("*.png"))
+    # the summary first (binjax beside the paper) and the stamp (what produced it)
+    st = results["stamp"]
+    assert st["binjax"] and st["seed"] == 0 and st["wall_s"]["calibration"] > 0
+    assert st["versions"]["jax"] and st["versions"]["numpy"]
+    md = (out / "report.md").read_text()
+    with_paper = [k for k, m in results["metrics"].items() if m["paper"] is not None]
+    if with_paper:
+        head = md.split("## ")[0]
+        assert "Summary" in head and all(f"| calibration | {k} |" in head for k in with_paper)
+    assert f"binjax {st['binjax']}" in md and "seed 0" in md
     # binjax's own report folder is replaced on a rerun; a foreign non-empty one is refused
     assert _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)[0] == 0
     foreign = tmp_path / "foreign"

@@ -23,9 +23,11 @@ def _reproduce(args) -> int:
             f"--data is one experiment's input; name the experiment it is for (one of"
             f" {', '.join(REGISTRY)}), e.g. binjax reproduce {names[0]} --data {args.data}"
         )
+    import time
+
     import jax
 
-    results = []
+    results, wall = [], {}
     for name in names:
         mod = REGISTRY[name]
         cfg = mod.QUICK if args.quick else mod.Config()
@@ -34,8 +36,10 @@ def _reproduce(args) -> int:
         if args.data is not None:
             cfg = type(cfg)(**{**cfg.__dict__, "data": Path(args.data)})
         print(f"binjax reproduce: {name} ...", file=sys.stderr)
+        t0 = time.perf_counter()
         results.append(mod.run(cfg, key=jax.random.key(args.seed)))
-    report = write_report(out, results)
+        wall[name] = time.perf_counter() - t0
+    report = write_report(out, results, seed=args.seed, wall_s=wall)
     print(f"wrote {report}")
     return 0
 

@@ -65,16 +65,83 @@ def check_report_dir(out: Path) -> None:
         )
 
 
-def write_report(out: Path, results: list[ExperimentResult]) -> Path:
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def summary_rows(results: list[ExperimentResult]) -> list[dict]:
+    """The report's first table: every headline metric that has a paper figure beside it."""
+    rows = []
+    for res in results:
+        for name, m in res.metrics.items():
+            if m.get("paper") is not None:
+                rows.append({"experiment": res.name, "metric": name, "binjax": _fmt(m["value"]),
+                             "paper": _fmt(m["paper"]), "unit": m["unit"]})  # fmt: skip
+    return rows
+
+
+def stamp(*, seed: int | None = None, wall_s: dict | None = None) -> dict:
+    """What produced a report: binjax's version and git commit (None outside a checkout),
+    the numeric libraries' versions, the seed and each experiment's wall time (s)."""
+    import importlib.metadata as md
+    import subprocess
+
+    from .. import __version__
+
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip() or None  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    versions = {}
+    for pkg in ("jax", "numpy", "opencv-contrib-python-headless", "mrcal", "optimistix"):
+        try:
+            versions[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            versions[pkg] = None
+    return {"binjax": __version__, "git_commit": commit, "versions": versions, "seed": seed,
+            "wall_s": dict(wall_s or {})}  # fmt: skip
+
+
+def write_report(
+    out: Path, results: list[ExperimentResult], *, seed: int | None = None,
+    wall_s: dict | None = None,
+) -> Path:  # fmt: skip
     """Write ``report.md``, ``results.json`` and ``figures/*.png`` under ``out``.
 
-    ``results.json``: for one experiment ``{"experiment", "config", "metrics", ...}``; for
-    several, ``{"experiments": {name: that}}``.
+    ``report.md`` opens with the summary (``summary_rows``: binjax beside the paper for every
+    headline metric that has a paper figure) and the stamp (``stamp``); then each
+    experiment's section. ``results.json``: for one experiment ``{"experiment", "config",
+    "metrics", ...}``; for several, ``{"experiments": {name: that}}``; both with ``stamp``.
+
+    Args:
+        out: the report directory (refused when it exists and binjax did not write it).
+        results: the experiments' results, in order.
+        seed: the PRNG seed they ran with; wall_s: experiment -> wall time (s).
     """
     check_report_dir(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / MARKER).write_text("written by binjax reproduce; files here are replaced on rerun\n")
+    st = stamp(seed=seed, wall_s=wall_s)
     parts = ["# binjax reproduce\n"]
+    rows = summary_rows(results)
+    if rows:
+        parts.append("Summary: binjax beside the paper for every headline metric with a paper"
+                     " figure (each experiment's section says which claims hold):\n")  # fmt: skip
+        parts.append(_table_md(rows) + "\n")
+    vers = ", ".join(f"{k} {v}" for k, v in st["versions"].items() if v)
+    walls = ", ".join(f"{k} {v:.0f} s" for k, v in st["wall_s"].items())
+    parts.append(f"binjax {st['binjax']} (commit {st['git_commit'] or 'unknown'}); {vers};"
+                 f" seed {seed if seed is not None else '-'}" + (f"; wall time {walls}" if walls
+                 else "") + ".\n")  # fmt: skip
     for res in results:
         parts.append(res.markdown.rstrip() + "\n")
         for stem, fig in res.figures.items():
@@ -97,5 +164,6 @@ def write_report(out: Path, results: list[ExperimentResult]) -> Path:
         if len(results) == 1
         else {"experiments": {r.name: r.summary() for r in results}}
     )
+    body["stamp"] = st
     (out / "results.json").write_text(json.dumps(body, indent=2) + "\n")
     return out / "report.md"
