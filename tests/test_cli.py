@@ -188,6 +188,23 @@ def test_reproduce_quick_writes_report(tmp_path, capsys):
         head = md.split("## ")[0]
         assert "Summary" in head and all(f"| calibration | {k} |" in head for k in with_paper)
     assert f"binjax {st['binjax']}" in md and "seed 0" in md
+    # index.html: the same report for a browser; every image it shows is in the folder
+    from html.parser import HTMLParser
+
+    class Page(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.imgs, self.tables = [], 0
+
+        def handle_starttag(self, tag, attrs):
+            self.imgs += [dict(attrs)["src"]] if tag == "img" else []
+            self.tables += tag == "table"
+
+    page = Page()
+    page.feed((out / "index.html").read_text())
+    assert page.imgs and all((out / src).is_file() for src in page.imgs), page.imgs
+    assert page.tables == md.count("\n|---")
+    assert not any(src.startswith("/") for src in page.imgs)  # relative: the folder moves
     # binjax's own report folder is replaced on a rerun; a foreign non-empty one is refused
     assert _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)[0] == 0
     foreign = tmp_path / "foreign"

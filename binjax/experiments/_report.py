@@ -3,6 +3,7 @@ import json
 from pathlib import Path
 
 from ..errors import InputError
+from ._html import markdown_to_html
 
 MARKER = ".binjax-report"
 
@@ -115,7 +116,8 @@ def write_report(
     out: Path, results: list[ExperimentResult], *, seed: int | None = None,
     wall_s: dict | None = None,
 ) -> Path:  # fmt: skip
-    """Write ``report.md``, ``results.json`` and ``figures/*.png`` under ``out``.
+    """Write ``report.md`` (and the same as ``index.html``), ``results.json`` and
+    ``figures/*.png`` under ``out``.
 
     ``report.md`` opens with the summary (``summary_rows``: binjax beside the paper for every
     headline metric that has a paper figure) and the stamp (``stamp``); then each
@@ -157,7 +159,9 @@ def write_report(
             for name, write in res.run_files.items():
                 write(run_dir / name)
             parts.append(f"Run directory: `{res.name}/` (`binjax export --from` reads it).\n")
-    (out / "report.md").write_text("\n".join(parts))
+    text = "\n".join(parts)
+    (out / "report.md").write_text(text)
+    (out / "index.html").write_text(markdown_to_html(text))
     # one experiment: its entry; several: {"experiments": {name: entry}}
     body = (
         results[0].summary()

@@ -242,8 +242,8 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
                 "x (mm)": float(np.median(e[:, 0])),
                 "y (mm)": float(np.median(e[:, 1])),
                 "z (mm)": float(np.median(e[:, 2])),
-                "|e| median (mm)": float(np.median(pos_err[name])),
-                "|e| p95 (mm)": float(np.percentile(pos_err[name], 95)),
+                "distance median (mm)": float(np.median(pos_err[name])),
+                "distance p95 (mm)": float(np.percentile(pos_err[name], 95)),
             }
         )
     L, W = test.size_m[ti, 0], test.size_m[ti, 1]
@@ -295,7 +295,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
             and bj_rows["z (mm)"] <= 2
             and float(np.median(yaw["binjax"])) <= 1.0
         ),
-        "ablation_paper_scale": abl["|e| median (mm)"] >= 3 * bj_rows["|e| median (mm)"],
+        "ablation_paper_scale": abl["distance median (mm)"] >= 3 * bj_rows["distance median (mm)"],
         "msr": msr_stats["windows_mean_10ns_off"] > 0 and msr_stats["msr_abs_error_ns_p90"] <= 2.0,
         "no_unknown_picked": line["unknown_picked"] == 0 and line_bj["unknown_picked"] == 0,
         "scara_handeye": rep["scara_refused_without_height"] is not None
@@ -438,7 +438,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
     if Z.shape[1] < 2:
         Z = np.concatenate([Z, np.zeros((len(Z), 1))], axis=1)
     fig = _figure(Z, yt, behaviour, pos_err)
-    med_bj = bj_rows["|e| median (mm)"]
+    med_bj = bj_rows["distance median (mm)"]
     metrics = {
         "paper_missed_rate": metric(
             fr["paper_missed_rate"], "rate", PAPER_RATES["paper_missed_rate"]
@@ -454,7 +454,7 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "position_error_mm_median_x": metric(bj_rows["x (mm)"], "mm", PAPER_POSITION_MM[0]),
         "position_error_mm_median_y": metric(bj_rows["y (mm)"], "mm", PAPER_POSITION_MM[1]),
         "position_error_mm_median_z": metric(bj_rows["z (mm)"], "mm", PAPER_POSITION_MM[2]),
-        "position_error_mm_median_measured_chain": metric(abl["|e| median (mm)"], "mm"),
+        "position_error_mm_median_measured_chain": metric(abl["distance median (mm)"], "mm"),
         "orientation_error_deg_median": metric(
             float(np.median(yaw["binjax"])), "deg", PAPER_ORIENTATION_DEG
         ),
