@@ -161,3 +161,46 @@ def random_rotation_vectors(rng: np.random.Generator, n: int) -> np.ndarray:
     axis = rng.normal(size=(n, 3))
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
     return axis * rng.uniform(0.0, np.pi, (n, 1))
+
+
+def binjax_cmd(*args) -> list[str]:
+    """The command line of ``binjax ARGS`` in this interpreter (a fresh process)."""
+    import sys
+
+    return [sys.executable, "-c", "import sys; from binjax.cli import main; sys.exit(main())",
+            *args]  # fmt: skip
+
+
+def serve_and_simulate(bundle, images, sim_args, *, timeout_s: float = 600.0):
+    """``binjax serve --bundle BUNDLE --images IMAGES --replay`` on a free loopback port, then
+    ``binjax robot-sim --connect`` to it with ``sim_args``; the server is stopped after.
+
+    Returns:
+        the robot-sim ``subprocess.CompletedProcess`` (text output).
+    """
+    import socket
+    import subprocess
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen(
+        binjax_cmd("serve", "--bundle", str(bundle), "--port", str(port), "--images",
+                   str(images), "--replay"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        for _ in range(300):  # wait for the listening socket (the server self-tests first)
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert server.poll() is None, server.stderr.read().decode()
+            time.sleep(0.2)
+        return subprocess.run(
+            binjax_cmd("robot-sim", "--connect", f"127.0.0.1:{port}", *map(str, sim_args)),
+            capture_output=True, text=True, timeout=timeout_s,
+        )  # fmt: skip
+    finally:
+        server.terminate()
+        server.wait(timeout=30)

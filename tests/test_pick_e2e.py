@@ -9,34 +9,16 @@ within 1e-6 relative, and the simulator's verdicts are the experiment's success 
 """
 
 import json
-import socket
-import subprocess
-import sys
-import time
 
 import cv2
 import numpy as np
 import pytest
+from helpers import serve_and_simulate
 
 from binjax.cli import main
 from binjax.experiments import hema_cobra
 
 N_BINS = 100
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _binjax(*args) -> list[str]:
-    return [
-        sys.executable,
-        "-c",
-        "import sys; from binjax.cli import main; sys.exit(main())",
-        *args,
-    ]
 
 
 @pytest.mark.slow
@@ -60,28 +42,9 @@ def test_reproduce_export_serve_robot_sim_100_bins(tmp_path, reproduce_quick):
         "--block-size", *sides, "--out", str(bins),
     ]) == 0  # fmt: skip
 
-    port, log = _free_port(), tmp_path / "sim.json"
-    server = subprocess.Popen(
-        _binjax("serve", "--bundle", str(bundle), "--port", str(port), "--images", str(bins),
-                "--replay"),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-    )  # fmt: skip
-    try:
-        for _ in range(300):  # wait for the listening socket (the server self-tests first)
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            assert server.poll() is None, server.stderr.read().decode()
-            time.sleep(0.2)
-        sim = subprocess.run(
-            _binjax("robot-sim", "--connect", f"127.0.0.1:{port}", "--bin-from", str(bins),
-                    "--idle", "5", "--log", str(log)),
-            capture_output=True, text=True, timeout=600,
-        )  # fmt: skip
-        assert sim.returncode == 0, sim.stderr
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+    log = tmp_path / "sim.json"
+    sim = serve_and_simulate(bundle, bins, ["--bin-from", bins, "--idle", "5", "--log", log])
+    assert sim.returncode == 0, sim.stderr
     res = json.loads(log.read_text())
     picks = res["picks"]
     frames = [p["frame"] for p in picks] + [n["frame"] for n in res.get("no_picks", [])]

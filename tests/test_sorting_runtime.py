@@ -4,16 +4,13 @@ quick run's export -> ``binjax serve`` -> ``binjax robot-sim --belt``."""
 
 import json
 import math
-import socket
-import subprocess
-import sys
-import time
 
 import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import serve_and_simulate
 
 from binjax.base import check_pick, invert_T
 from binjax.classify import choose_cells, decide, fit_lda
@@ -174,17 +171,6 @@ def test_sorting_locate_equals_sort_frame(belt):
 
 
 # ------------------------------------------------------------------ served end to end
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _binjax(*args) -> list[str]:
-    return [sys.executable, "-c", "import sys; from binjax.cli import main; sys.exit(main())",
-            *args]  # fmt: skip
-
-
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, faibish_quick):
     """The quick run's run directory (``binjax reproduce faibish --quick`` writes the same)."""
@@ -204,28 +190,10 @@ def test_line_served_over_the_link_to_a_robot_on_a_belt(tmp_path, run_dir):
     spec = json.loads((run_dir / "export.json").read_text())
     v = np.asarray(spec["pipeline"]["config"]["belt"]["velocity_m_s"])
     lo, hi = (np.asarray(spec["safety"][k]) for k in ("box_min_m", "box_max_m"))
-    port, log = _free_port(), tmp_path / "sim.json"
-    server = subprocess.Popen(
-        _binjax("serve", "--bundle", str(bundle), "--port", str(port), "--images", str(frames),
-                "--replay"),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-    )  # fmt: skip
-    try:
-        for _ in range(300):  # the server self-tests the golden pair (numpy vs JAX) first
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            assert server.poll() is None, server.stderr.read().decode()
-            time.sleep(0.2)
-        sim = subprocess.run(
-            _binjax("robot-sim", "--connect", f"127.0.0.1:{port}", "--bin-from", str(frames),
-                    "--belt", *map(str, v), "--reach", "0.6", "--idle", "5", "--log", str(log)),
-            capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
-        assert sim.returncode == 0, sim.stderr
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+    log = tmp_path / "sim.json"
+    sim_args = ["--bin-from", frames, "--belt", *v, "--reach", "0.6", "--idle", "5", "--log", log]
+    sim = serve_and_simulate(bundle, frames, sim_args, timeout_s=300)
+    assert sim.returncode == 0, sim.stderr
     res = json.loads(log.read_text())
     picks = res["picks"]
     assert res["anomalies"] == [] and res["duplicates"] == []

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..base import T_from_rt, invert_T
 from ..camera import CameraModel, unproject
-from ..vision import outline_px, plane_centroid_from_rays
+from ..vision import outline_px, pair_by_epipolar, plane_centroid_from_rays
 from ._position import projection_matrix
 
 
@@ -91,18 +91,7 @@ def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:
 
     cl = pinhole_pixels(cams[0], np.asarray(om_l.centroids)) if om_l.n else np.zeros((0, 2))
     cr = pinhole_pixels(cams[1], np.asarray(om_r.centroids)) if om_r.n else np.zeros((0, 2))
-    pairs, used = [], set()
-    for i in range(om_l.n):
-        line = F @ np.array([*cl[i], 1.0])
-        d = np.abs(cr @ line[:2] + line[2]) / np.hypot(*line[:2])
-        ratio = np.asarray(om_r.areas, np.float64) / float(om_l.areas[i])
-        ok = (d < 15.0) & (ratio > 0.5) & (ratio < 2.0)
-        for j in np.argsort(d):
-            if ok[j] and j not in used:
-                pairs.append((i + 1, int(j) + 1))
-                used.add(int(j))
-                break
-    return pairs
+    return pair_by_epipolar(cl, cr, om_l.areas, om_r.areas, F)
 
 
 def plane_centroid_stereo(cams, masks, *, offsets=((0, 0), (0, 0))) -> np.ndarray:

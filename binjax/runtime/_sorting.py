@@ -41,14 +41,13 @@ from ..vision import (
     object_crop,
     object_masks,
     outline_px,
+    pair_by_epipolar,
     plane_centroid_from_rays,
     touches_border,
 )
 from ._camera_np import CameraNP
 
 UNKNOWN = -1
-PAIR_MAX_PX = 15.0  # binjax.recycle.pair_objects: epipolar distance
-PAIR_AREA_RATIO = 2.0
 ANGLES_RC = ((0, 1), (1, 1), (1, 0), (1, -1))  # (dr, dc) of 0, 45, 90, 135 deg, skimage's
 BUCKET = 32  # binjax.texture.object_features' crop bucket (it does not change the values)
 _STD_EPS = 1e-15  # binjax.texture._glcm._STD_EPS
@@ -108,18 +107,7 @@ def pair_np(om_l, om_r, cams, F) -> list[tuple[int, int]]:
     """``binjax.recycle.pair_objects`` in numpy: (left label, right label) pairs."""
     cl = cams[0].pinhole(om_l.centroids) if om_l.n else np.zeros((0, 2))
     cr = cams[1].pinhole(om_r.centroids) if om_r.n else np.zeros((0, 2))
-    pairs, used = [], set()
-    for i in range(om_l.n):
-        line = F @ np.array([*cl[i], 1.0])
-        d = np.abs(cr @ line[:2] + line[2]) / np.hypot(*line[:2])
-        ratio = np.asarray(om_r.areas, np.float64) / float(om_l.areas[i])
-        ok = (d < PAIR_MAX_PX) & (ratio > 1.0 / PAIR_AREA_RATIO) & (ratio < PAIR_AREA_RATIO)
-        for j in np.argsort(d):
-            if ok[j] and j not in used:
-                pairs.append((i + 1, int(j) + 1))
-                used.add(int(j))
-                break
-    return pairs
+    return pair_by_epipolar(cl, cr, om_l.areas, om_r.areas, F)
 
 
 # ------------------------------------------------------------------ position and yaw

@@ -38,6 +38,7 @@ from ._belt_masks import footprint_px as footprint_px
 from ._belt_masks import object_crop as object_crop
 from ._belt_masks import object_masks as object_masks
 from ._belt_masks import outline_px as outline_px
+from ._belt_masks import pair_by_epipolar as pair_by_epipolar
 from ._belt_masks import plane_centroid_from_rays as plane_centroid_from_rays
 from ._belt_masks import touches_border as touches_border
 from ._candidates import Candidate as Candidate
@@ -96,6 +97,7 @@ __all__ = [
     "object_masks",
     "object_crop",
     "outline_px",
+    "pair_by_epipolar",
     "plane_centroid_from_rays",
     "footprint_px",
     "touches_border",

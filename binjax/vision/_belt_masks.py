@@ -368,3 +368,35 @@ def plane_centroid_from_rays(rays) -> np.ndarray:
     Z = -A / B if abs(B) > 1e-15 else np.nan  # no parallax between the outlines: no height
     c0, c1 = C0[:2] + (Z - C0[2]) * g0, C1[:2] + (Z - C1[2]) * g1
     return np.array([*(0.5 * (c0 + c1)), Z])
+
+
+def pair_by_epipolar(
+    q_left, q_right, areas_left, areas_right, F, *, max_px: float = 15.0, area_ratio: float = 2.0
+) -> list[tuple[int, int]]:
+    """Pair a frame's left and right blobs by the epipolar line (``binjax.recycle.
+    pair_objects``' rule): each left blob, in order, takes the nearest unused right blob
+    within ``max_px`` of its epipolar line whose area is within a factor ``area_ratio``.
+
+    Args:
+        q_left, q_right: (n, 2), (m, 2) the blobs' centroids in the pinhole images (px).
+        areas_left, areas_right: (n,), (m,) px. F: (3, 3), ``x_r^T F x_l = 0``.
+
+    Returns:
+        list of (left label, right label), labels from 1; a left blob without a match is left
+        out.
+    """
+    q_right = np.asarray(q_right, np.float64).reshape(-1, 2)
+    a_r = np.asarray(areas_right, np.float64)
+    pairs, used = [], set()
+    q_left = np.asarray(q_left, np.float64).reshape(-1, 2)
+    for i, (q, a) in enumerate(zip(q_left, areas_left, strict=True)):
+        line = F @ np.array([*q, 1.0])
+        d = np.abs(q_right @ line[:2] + line[2]) / np.hypot(*line[:2])
+        ratio = a_r / float(a)
+        ok = (d < max_px) & (ratio > 1.0 / area_ratio) & (ratio < area_ratio)
+        for j in np.argsort(d):
+            if ok[j] and j not in used:
+                pairs.append((i + 1, int(j) + 1))
+                used.add(int(j))
+                break
+    return pairs
