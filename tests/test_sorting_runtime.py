@@ -4,6 +4,7 @@ quick run's export -> ``binjax serve`` -> ``binjax robot-sim --belt``."""
 
 import json
 import math
+import time
 
 import cv2
 import jax
@@ -215,3 +216,63 @@ def test_line_served_over_the_link_to_a_robot_on_a_belt(tmp_path, run_dir):
         assert ok == (p["outcome"] == "picked"), p
     assert res["purity"] is None or 0.0 <= res["purity"] <= 1.0
     assert math.isfinite(res["success_rate"])
+
+
+# ------------------------------------------------------------------ belt bookkeeping
+class _BeltSource:
+    """Records of one pair's picks on a belt, each valid until its given time."""
+
+    def __init__(self, valid_until):
+        T = np.diag([1.0, -1.0, -1.0, 1.0])
+        self.recs = [
+            {"ok": True, "T_base_tool": T, "frame": "0000", "object": k,
+             "capture_time": time.time(), "pose_time": time.time(), "valid_until": vu,
+             "belt_velocity_m_s": [0.1, 0.0, 0.0]}
+            for k, vu in enumerate(valid_until)
+        ]  # fmt: skip
+
+    def next_pick(self):
+        return self.recs.pop(0) if self.recs else None
+
+
+def test_a_pick_that_left_the_envelope_is_neither_offered_nor_reoffered():
+    from binjax.runtime import PickService
+
+    now = time.time()
+    svc = PickService(_BeltSource([now - 0.01, now + 0.3, now + 60.0]), max_age_s=60.0)
+    first = svc.request("r")  # object 0 left the envelope before it was offered
+    assert first["type"] == "NO_PICK" and first["reason"].startswith("left_envelope")
+    assert first["object"] == 0
+    offer = svc.request("r")  # object 1: offered, then not acknowledged in time
+    assert offer["type"] == "PICK" and offer["record"]["object"] == 1
+    assert svc.request("r")["reoffered"]  # still inside: offered again
+    time.sleep(0.35)
+    gone = svc.request("r")
+    assert gone["type"] == "NO_PICK" and gone["reason"].startswith("left_envelope")
+    assert svc.results[offer["record"]["pick_id"]] == "expired"
+    nxt = svc.request("r")
+    assert nxt["type"] == "PICK" and nxt["record"]["object"] == 2
+    assert nxt["record"]["belt_velocity_m_s"] == [0.1, 0.0, 0.0]
+
+
+def test_picker_tracks_the_belt_and_knows_when_a_point_leaves_the_box(run_dir, tmp_path):
+    """The pose sent is the capture pose moved v (now + lead - capture); valid_until is the
+    box exit along v, by hand."""
+    from binjax.runtime import Picker, read_bundle
+
+    bundle = tmp_path / "b"
+    assert main(["export", "--from", str(run_dir), "--out", str(bundle)]) == 0
+    pk = Picker(read_bundle(bundle), max_age_s=math.inf)
+    v, lead = pk.belt_v, pk.lead_s
+    lo, hi = pk.bundle.box_min_m, pk.bundle.box_max_m
+    p = 0.5 * (lo + hi)
+    assert v[0] > 0 and v[1] == v[2] == 0
+    assert pk.valid_until(p, 100.0) == pytest.approx(100.0 + (hi[0] - p[0]) / v[0], abs=1e-9)
+    T = np.diag([1.0, -1.0, -1.0, 1.0])
+    T[:3, 3] = p
+    rec = pk._record({"found": True, "T_base_tool": T.tolist()}, 1000.0, 1002.0)
+    np.testing.assert_allclose(rec["T_base_tool"][0][3], p[0] + v[0] * (2.0 + lead), atol=1e-12)
+    assert rec["pose_time"] == pytest.approx(1002.0 + lead)
+    assert rec["ok"]
+    late = pk._record({"found": True, "T_base_tool": T.tolist()}, 1000.0, 1000.0 + 60.0)
+    assert not late["ok"] and late["reason"].startswith("outside_envelope")  # carried past x
