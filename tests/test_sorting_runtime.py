@@ -31,6 +31,7 @@ from binjax.recycle import (
 from binjax.runtime import CameraNP, pose_from_wire
 from binjax.runtime import _sorting as S
 from binjax.synth import rig, sort_frames, sort_objects
+from binjax.vision import fundamental_from_projections
 
 pytestmark = pytest.mark.xdist_group("faibish")  # the quick run and the compiled belt render
 
@@ -87,7 +88,7 @@ def test_host_steps_equal_the_jax_steps(belt):
     seg = F._export.segment_options(CFG)
     cams, bc = belt["cams"], belt["bcams"]
     F_jax = fundamental_matrix(cams)
-    F_np = S.fundamental_np(*bc)
+    F_np = fundamental_from_projections(bc[0].P, bc[1].P)  # the runtime's base-frame cameras
     np.testing.assert_allclose(F_np / np.linalg.norm(F_np), F_jax / np.linalg.norm(F_jax) *
                                np.sign(F_jax.ravel()[0] * F_np.ravel()[0]), atol=1e-9)  # fmt: skip
     n = 0
@@ -214,8 +215,12 @@ def test_line_served_over_the_link_to_a_robot_on_a_belt(tmp_path, run_dir):
             for o in by_name[p["frame"]]]  # fmt: skip
         ok, _ = check_pick(moved, Tt)
         assert ok == (p["outcome"] == "picked"), p
-    assert res["purity"] is None or 0.0 <= res["purity"] <= 1.0
-    assert math.isfinite(res["success_rate"])
+    # the summary counts as the log says: success among the picks, paper among the picked
+    picked = [p for p in picks if p["outcome"] == "picked"]
+    assert res["success_rate"] == pytest.approx(len(picked) / len(picks))
+    flags = [o["paper"] for p in picked for o in by_name[p["frame"]] if o["id"] == p["object"]]
+    assert len(flags) == len(picked)  # every picked object is a truth object with its flag
+    assert res["purity"] == (pytest.approx(sum(flags) / len(flags)) if flags else None)
 
 
 # ------------------------------------------------------------------ belt bookkeeping

@@ -25,7 +25,12 @@ import numpy as np
 
 from ..base import T_from_rt, invert_T
 from ..camera import CameraModel, unproject
-from ..vision import outline_px, pair_by_epipolar, plane_centroid_from_rays
+from ..vision import (
+    fundamental_from_projections,
+    outline_px,
+    pair_by_epipolar,
+    plane_centroid_from_rays,
+)
 from ._position import projection_matrix
 
 
@@ -69,11 +74,7 @@ def _pose(cam: CameraModel):
 
 def fundamental_matrix(cams) -> np.ndarray:
     """F of two pinhole cameras (``rt_cam_ref`` in one frame): ``x_r^T F x_l = 0``."""
-    P0, P1 = (np.asarray(projection_matrix(c)) for c in cams)
-    C0 = np.linalg.svd(P0)[2][-1]
-    e1 = P1 @ C0
-    ex = np.array([[0, -e1[2], e1[1]], [e1[2], 0, -e1[0]], [-e1[1], e1[0], 0]])
-    return ex @ P1 @ np.linalg.pinv(P0)
+    return fundamental_from_projections(*(np.asarray(projection_matrix(c)) for c in cams))
 
 
 def pair_objects(om_l, om_r, cams, F) -> list[tuple[int, int]]:

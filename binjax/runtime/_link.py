@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ._journal import JournalError
 from ._poses import POSE_FORMATS, legacy_line, pose_to_wire
-from ._service import BELT_FIELDS, PickService
+from ._service import OPTIONAL_PICK_FIELDS, PickService
 
 PROTOCOL_VERSION = 1
 MAX_LINE = 64 * 1024
@@ -512,7 +512,7 @@ class PickServer:
                 "objects_remaining": rec["objects_remaining"],
                 "frame": rec["frame"],
                 "reoffered": r["reoffered"],
-                **_belt_fields(rec, c.pose_format),
+                **_optional_fields(rec, c.pose_format),
             }
         # RESULT
         pick_id, outcome = msg.get("pick_id"), msg.get("outcome")
@@ -553,10 +553,10 @@ class PickServer:
         return "ERR BAD_REQUEST"
 
 
-def _belt_fields(rec: dict, pose_format: str) -> dict:
+def _optional_fields(rec: dict, pose_format: str) -> dict:
     """The optional PICK fields (``docs/protocol.md``): the belt velocity in the pose
     format's length unit per second, the rest as recorded."""
-    out = {k: rec[k] for k in BELT_FIELDS if k in rec and k != "belt_velocity_m_s"}
+    out = {k: rec[k] for k in OPTIONAL_PICK_FIELDS if k in rec and k != "belt_velocity_m_s"}
     if "belt_velocity_m_s" in rec:
         scale = 1000.0 if pose_format.startswith("mm") else 1.0
         out["belt_velocity"] = [scale * float(v) for v in rec["belt_velocity_m_s"]]

@@ -11,8 +11,9 @@ import numpy as np
 
 from ._journal import Journal
 
-#: optional record fields a pick carries when its pipeline gives them (a belt, a sorting line)
-BELT_FIELDS = ("object", "pose_time", "valid_until", "belt_velocity_m_s", "cells", "label")
+#: optional record fields a pick carries when its pipeline gives them (several objects of a
+#: pair, the gripper's cells, a belt)
+OPTIONAL_PICK_FIELDS = ("object", "pose_time", "valid_until", "belt_velocity_m_s", "cells", "label")
 
 
 class PickService:
@@ -136,7 +137,7 @@ class PickService:
                 "T_base_tool": T.tolist(),
                 "capture_time": float(rec["capture_time"]),
                 "objects_remaining": int(rec.get("objects_remaining") or 0),
-                **{k: rec[k] for k in BELT_FIELDS if rec.get(k) is not None},
+                **{k: rec[k] for k in OPTIONAL_PICK_FIELDS if rec.get(k) is not None},
             }
             self._write("offer", robot, frame, pick_id=pick_id, record=rec)
             self.outstanding[robot] = rec

@@ -37,6 +37,7 @@ from ..errors import InputError
 from ..vision import (
     SegmentOptions,
     footprint_px,
+    fundamental_from_projections,
     hough_orientation,
     object_crop,
     object_masks,
@@ -49,7 +50,6 @@ from ._camera_np import CameraNP
 
 UNKNOWN = -1
 ANGLES_RC = ((0, 1), (1, 1), (1, 0), (1, -1))  # (dr, dc) of 0, 45, 90, 135 deg, skimage's
-BUCKET = 32  # binjax.texture.object_features' crop bucket (it does not change the values)
 _STD_EPS = 1e-15  # binjax.texture._glcm._STD_EPS
 WEIGHT_NAMES = ("lda_classes", "lda_coef", "lda_intercept", "lda_scalings", "lda_means")
 
@@ -92,15 +92,6 @@ def base_cameras(cameras, T_base_cam0) -> list[BaseCamera]:
         T_cam_cam0 = T_from_rt(c.rt_cam_ref) @ invert_T(R0)
         out.append(BaseCamera(c, T0 @ invert_T(T_cam_cam0)))
     return out
-
-
-def fundamental_np(c0: BaseCamera, c1: BaseCamera) -> np.ndarray:
-    """F of the two pinhole cameras: ``x_1^T F x_0 = 0`` (``binjax.recycle.
-    fundamental_matrix``)."""
-    C0 = np.linalg.svd(c0.P)[2][-1]
-    e1 = c1.P @ C0
-    ex = np.array([[0, -e1[2], e1[1]], [e1[2], 0, -e1[0]], [-e1[1], e1[0], 0]])
-    return ex @ c1.P @ np.linalg.pinv(c0.P)
 
 
 def pair_np(om_l, om_r, cams, F) -> list[tuple[int, int]]:
@@ -299,7 +290,7 @@ def sorting_locate(left, right, *, config, weights, cameras, transforms) -> dict
         for img, side in ((left, "left"), (right, "right"))
     ]
     cams = base_cameras(cameras, transforms["T_base_cam0"])
-    pairs = dict(pair_np(om[0], om[1], cams, fundamental_np(*cams)))
+    pairs = dict(pair_np(om[0], om[1], cams, fundamental_from_projections(cams[0].P, cams[1].P)))
     levels = int(config.get("levels", 16))
     thr = float(config.get("cost_threshold", 1.2))
     paper = set(int(v) for v in config.get("paper_labels", (0, 1, 2, 3)))

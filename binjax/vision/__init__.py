@@ -35,6 +35,7 @@ from ._belt_masks import RULES as RULES
 from ._belt_masks import ObjectMasks as ObjectMasks
 from ._belt_masks import SegmentOptions as SegmentOptions
 from ._belt_masks import footprint_px as footprint_px
+from ._belt_masks import fundamental_from_projections as fundamental_from_projections
 from ._belt_masks import object_crop as object_crop
 from ._belt_masks import object_masks as object_masks
 from ._belt_masks import outline_px as outline_px
@@ -100,6 +101,7 @@ __all__ = [
     "pair_by_epipolar",
     "plane_centroid_from_rays",
     "footprint_px",
+    "fundamental_from_projections",
     "touches_border",
     "hough_orientation",
     "DETECTION_THRESHOLD",

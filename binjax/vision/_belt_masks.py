@@ -400,3 +400,14 @@ def pair_by_epipolar(
                 used.add(int(j))
                 break
     return pairs
+
+
+def fundamental_from_projections(P0, P1) -> np.ndarray:
+    """F of two pinhole cameras from their (3, 4) projection matrices (one frame, any scale):
+    ``x_1^T F x_0 = 0`` for the pixels of one point, ``F = [P1 C0]_x P1 P0^+`` (C0 camera
+    0's centre, the null vector of P0)."""
+    P0, P1 = np.asarray(P0, np.float64), np.asarray(P1, np.float64)
+    C0 = np.linalg.svd(P0)[2][-1]
+    e1 = P1 @ C0
+    ex = np.array([[0, -e1[2], e1[1]], [e1[2], 0, -e1[0]], [-e1[1], e1[0], 0]])
+    return ex @ P1 @ np.linalg.pinv(P0)

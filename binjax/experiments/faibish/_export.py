@@ -88,12 +88,7 @@ def sort_frame(images_bgr, refs_bgr, cams, lda, cfg: Config) -> list[dict]:
         dec = decide(lda, X, threshold=cfg.cost_threshold)
         label, cost = int(dec.label[0]), float(dec.cost[0])
         cells = choose_cells(jnp.asarray(d["footprint_mm"]))
-        ok = (
-            label in PAPER_LABELS
-            and int(dec.behaviour[0]) != ALPHA
-            and int(cells.n_cells) > 0
-            and label != UNKNOWN
-        )
+        ok = label in PAPER_LABELS and int(dec.behaviour[0]) != ALPHA and int(cells.n_cells) > 0
         yaw = (d["yaw"] + math.pi / 2) % math.pi - math.pi / 2
         out.append({
             "pick": bool(ok), "label": label, "cost": cost,
