@@ -269,7 +269,14 @@ def run(cfg: Config, *, key, progress: bool = True) -> ExperimentResult:
         "share": {k: float(np.sum(tm[k][1:]) / max(np.sum(per_frame), 1e-12)) for k in tm},
         "decide_ms_per_object": 1e3 * t_decide,
         # the deployable path: the runtime's sorting kind on the first rendered frames
-        "runtime": time_runtime(ot["frames"], ot["references"], cal, lda_bj, cfg),
+        "runtime": time_runtime(
+            ot["frames"],
+            ot["occupied_subframes"][: len(ot["frames"])],
+            ot["references"],
+            cal,
+            lda_bj,
+            cfg,
+        ),
     }
     rep = cal["report"]
     fr = table["fisher"]

@@ -211,9 +211,10 @@ def run_files(key, cfg: Config, cal: dict, lda, objects, refs_rgb, *, n_frames: 
     return files
 
 
-def time_runtime(frames_rgb, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
+def time_runtime(frames_rgb, occupied, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
     """The runtime's ``sorting`` pipeline (numpy + OpenCV) timed warm on rendered frames, with
-    the bundle's inputs this run exports.
+    the bundle's inputs this run exports; ``occupied``: each frame's occupied sub-frames in
+    the left image (``observe``'s count, the same segmentation).
 
     Returns:
         dict ``frame_ms_median`` and ``subframe_time_ms`` (the median over frames of the
@@ -231,9 +232,8 @@ def time_runtime(frames_rgb, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
     w = {"reference_left": refs[0], "reference_right": refs[1], **lda_weights(lda)}
     config = pipeline_config(cfg, cfg.latency_s)
     tr = {"T_base_cam0": np.asarray(cal["T_base_cam0"], float)}
-    seg = segment_options(cfg)
     per_frame, per_sub = [], []
-    for im in frames_rgb:
+    for im, occ in zip(frames_rgb, occupied, strict=True):
         pair = [cv2.cvtColor(im[c], cv2.COLOR_RGB2BGR) for c in (0, 1)]
         sorting_locate(*pair, config=config, weights=w, cameras=cams, transforms=tr)  # warm
         ts = []
@@ -241,7 +241,6 @@ def time_runtime(frames_rgb, refs_rgb, cal: dict, lda, cfg: Config) -> dict:
             t0 = time.perf_counter()
             sorting_locate(*pair, config=config, weights=w, cameras=cams, transforms=tr)
             ts.append(time.perf_counter() - t0)
-        occ = int(object_masks(pair[0], refs[0], options=seg).occupied.sum())
         per_frame.append(min(ts))
         per_sub.append(min(ts) / max(occ, 1))
     return {
