@@ -129,13 +129,9 @@ def observe(cfg: Config, key, objects, chains, *, desc: str, progress: bool = Tr
             d = describe_object(cams, om, a, b, images[0], levels=cfg.levels, bgr=False)
             pos["binjax"][i] = d["p_base"]
             n_moment += d["moment"]
-            for m in ("binjax", "measured"):
-                yaw = (
-                    d["yaw"]
-                    if m == "binjax"
-                    else yaw_on_plane(chains[m][0], cl, d["theta"], d["p_base"][2])
-                )
-                yaw_err[m][i] = _angle_diff(yaw, true_yaw[i])
+            yaw_meas = yaw_on_plane(chains["measured"][0], cl, d["theta"], d["p_base"][2])
+            yaw_err["binjax"][i] = _angle_diff(d["yaw"], true_yaw[i])
+            yaw_err["measured"][i] = _angle_diff(yaw_meas, true_yaw[i])
             footprint[i], feats[i], colour[i] = d["footprint_mm"], d["features"], d["colour"]
             t = d["times"]
             tp = tp + t["position"] + time.perf_counter() - s0 - sum(t.values())
