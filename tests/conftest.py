@@ -25,7 +25,7 @@ _SPREAD = {"test_notebooks"}
 # the slowest groups first, so no worker is left with one of them at the end
 _FIRST = ("test_notebooks", "hema-cobra", "hema-scara", "test_dualarm_experiment", "joint",
           "faibish", "capture-fixed800", "test_stereo_plane", "test_synth_calib",
-          "test_hema_experiments")  # fmt: skip
+          "test_hema_experiments", "test_sweep")  # fmt: skip
 
 
 def _group(item) -> str:

@@ -14,6 +14,7 @@ from ._joint import add_joint_parser
 from ._reproduce import add_reproduce_parser
 from ._runtime import add_runtime_parsers
 from ._stereo import add_stereo_parser
+from ._sweep import add_sweep_parser
 from ._synth import add_synth_parsers
 
 
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_synth_parsers(sub)
     add_runtime_parsers(sub)
     add_stereo_parser(sub)
+    add_sweep_parser(sub)
     return p
 
 
