@@ -152,6 +152,46 @@ def test_depth_candidates_split_touching_faces_of_one_brightness():
         find_candidates_depth(d[0], layer_px=1.0)
 
 
+def test_depth_layers_of_one_height_split_faces_far_below_a_near_rim():
+    """A bin's rim in view: ragged strips 0.25 m from the camera (fb = 36.5 px m: the Hema
+    rig), faces of two blocks 25 mm apart at 0.405 / 0.43 m. Steps of one disparity sized
+    at the rim (12 mm there) are 30 mm at the blocks' distance: three of them end above the
+    blocks and none splits them. ``depth_levels_px`` steps 12 mm of depth at every distance
+    and finds the upper face alone (corners within 1 px)."""
+    from binjax.vision import LocateOptions
+    from binjax.vision._locate import depth_levels_px
+
+    fb = 36.5
+    d = np.full((H, W), np.nan)
+    zigzag = np.array([[40 + 40 * i, 20 + 12 * (i % 2)] for i in range(15)], np.int32)
+    for dy in (0, 420):  # the rim's near and far edges: ragged strips, never candidates
+        cv2.polylines(d, [zigzag + [0, dy]], False, fb / 0.25, 6)
+    lower = np.array([[250, 200], [370, 200], [370, 280], [250, 280]], np.int32)
+    upper = np.array([[330, 230], [450, 230], [450, 310], [330, 310]], np.int32)
+    cv2.fillPoly(d, [lower], fb / 0.43)
+    cv2.fillPoly(d, [upper], fb / 0.405)
+    opt = LocateOptions(depth_range_m=(0.24, 0.46), layer_m=0.012)
+    valid = d[np.isfinite(d)]
+    d_top = np.percentile(valid, 99.5)
+    old = find_candidates_depth(d, layer_px=d_top * d_top * opt.layer_m / fb, n_layers=3)
+    assert old == []
+    levels = depth_levels_px(valid, fb, opt)
+    z = fb / levels  # depths of the levels: 12 mm apart from the rim to the far end
+    np.testing.assert_allclose(np.diff(z), 0.012, rtol=1e-12)
+    assert z[0] == pytest.approx(0.25 + 0.012) and z[-1] <= 0.46 < z[-1] + 0.012
+    got = find_candidates_depth(d, levels_px=levels)
+    want = order_corners(upper.astype(float) + [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    best = min(got, key=lambda c: np.abs(c.corners_px - want).max())
+    assert np.abs(best.corners_px - want).max() <= 1.0
+    assert all(c.size_px[0] < 200 for c in got)  # faces only, never the rim
+    with pytest.raises(InputError, match="one"):
+        find_candidates_depth(d, layer_px=2.0, levels_px=levels)
+    with pytest.raises(InputError, match="one"):
+        find_candidates_depth(d)
+    with pytest.raises(InputError, match="finite"):
+        find_candidates_depth(d, levels_px=[np.nan])
+
+
 def test_order_corners_is_one_order_for_any_start_and_orientation():
     t = _rect_corners((200, 100), 120, 50, 0.3)  # landscape: TL, TR, BR, BL
     ref = order_corners(t)

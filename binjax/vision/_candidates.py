@@ -413,8 +413,9 @@ def _merge(found: list[Candidate], max_iou: float) -> list[Candidate]:
 def find_candidates_depth(
     disparity: np.ndarray,
     *,
-    layer_px: float,
+    layer_px: float | None = None,
     n_layers: int = 3,
+    levels_px: Sequence[float] | None = None,
     options: CandidateOptions | None = None,
 ) -> list[Candidate]:
     """Near-rectangular regions of the highest height layers of a dense disparity map.
@@ -423,7 +424,8 @@ def find_candidates_depth(
     faces of one brightness, or printed faces that every threshold breaks apart. Objects
     lying on others are nearer the camera, so their faces stand out in disparity. With
     ``d_top`` the 99.5th percentile of the valid disparities, each level ``d_top - k
-    layer_px`` (k = 1 .. ``n_layers``) gives the binary image ``disparity > level``,
+    layer_px`` (k = 1 .. ``n_layers``), or each of ``levels_px``, gives the binary image
+    ``disparity > level``,
     cleaned, contoured and filtered exactly as ``find_candidates``' binary images
     (``options``' area, rectangularity, border and morphology rules; no gray-level
     refinement: the corners are the contour's ``cv2.minAreaRect``, so they carry the dense
@@ -434,6 +436,8 @@ def find_candidates_depth(
         layer_px: the disparity step between levels (px, > 0): about half an object's
             height in disparity at the top's distance (``d_top^2 h / (f b)``).
         n_layers: levels tried (>= 1).
+        levels_px: instead of ``layer_px`` / ``n_layers``, the disparity levels themselves
+            (px; e.g. steps of constant height: ``binjax.vision``'s depth fallback).
         options: ``CandidateOptions`` (its ``levels``, ``offsets``, ``polarity``,
             ``blur_sigma_px`` and ``refine`` do not apply).
 
@@ -442,13 +446,20 @@ def find_candidates_depth(
         when no disparity is valid or nothing qualifies.
 
     Raises:
-        InputError: not an (H, W) array, or bad ``layer_px`` / ``n_layers``.
+        InputError: not an (H, W) array, bad ``layer_px`` / ``n_layers``, or both or
+            neither of ``layer_px`` and ``levels_px``.
     """
     opt = CandidateOptions() if options is None else options
     d = np.asarray(disparity, np.float64)
     if d.ndim != 2 or d.size == 0:
         raise InputError(f"disparity must be a non-empty (H, W) array, got shape {d.shape}")
-    if not (math.isfinite(layer_px) and layer_px > 0) or int(n_layers) < 1:
+    if (layer_px is None) == (levels_px is None):
+        raise InputError("give layer_px (steps below the top) or levels_px (the levels), one")
+    if levels_px is not None:
+        levels = [float(v) for v in levels_px]
+        if not all(math.isfinite(v) for v in levels):
+            raise InputError(f"levels_px must be finite disparities, got {levels}")
+    elif not (math.isfinite(layer_px) and layer_px > 0) or int(n_layers) < 1:
         raise InputError(f"need layer_px > 0 and n_layers >= 1, got {layer_px}, {n_layers}")
     valid = np.isfinite(d)
     if not valid.any():
@@ -457,10 +468,11 @@ def find_candidates_depth(
     a_min = float(opt.area_px[0])
     a_max = 0.5 * H * W if opt.area_px[1] is None else float(opt.area_px[1])
     kernel = np.ones((opt.morph_px, opt.morph_px), np.uint8) if opt.morph_px > 1 else None
-    top = float(np.percentile(d[valid], 99.5))
+    if levels_px is None:
+        top = float(np.percentile(d[valid], 99.5))
+        levels = [top - k * float(layer_px) for k in range(1, int(n_layers) + 1)]
     found: list[Candidate] = []
-    for k in range(1, int(n_layers) + 1):
-        level = top - k * float(layer_px)
+    for level in levels:
         binary = _clean((valid & (d > level)).astype(np.uint8), kernel)
         contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         for cnt in contours:

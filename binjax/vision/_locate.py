@@ -51,7 +51,7 @@ class LocateOptions:
         max_points: at most this many dense matches per face enter the plane fit (evenly
             subsampled; ``"sgbm"`` only).
         depth_fallback: when no gray level gives a candidate, look for them in the height
-            layers of a dense SGBM disparity map over ``depth_range_m``
+            layers (``depth_levels_px``) of a dense SGBM disparity map over ``depth_range_m``
             (``find_candidates_depth``; binjax's fallback, not paper 002's step 1), then go
             on with ``method``'s matches inside them.
         layer_m: the height step between those layers (m; about half an object's height).
@@ -161,9 +161,20 @@ def depth_candidates(left, right, fb: float, opt: LocateOptions) -> list[Candida
     disp = np.full(left.shape, np.nan)
     ij = np.rint(m.q_left).astype(int)
     disp[ij[:, 1], ij[:, 0]] = m.disparity
-    d_top = float(np.percentile(m.disparity, 99.5))
-    layer_px = d_top * d_top * opt.layer_m / fb  # the height step at the top's distance
-    return find_candidates_depth(disp, layer_px=layer_px, options=opt.candidates)
+    return find_candidates_depth(disp, levels_px=depth_levels_px(m.disparity, fb, opt),
+                                 options=opt.candidates)  # fmt: skip
+
+
+def depth_levels_px(disparity: np.ndarray, fb: float, opt: LocateOptions) -> np.ndarray:
+    """The depth fallback's disparity levels (px): one every ``opt.layer_m`` of depth from
+    the nearest matches (the 99.5th percentile disparity ``d_top``) to the far end of
+    ``opt.depth_range_m``: ``fb / (fb / d_top + k layer_m)``, k = 1, 2, ... Layers of one
+    height at every distance: steps of one disparity, sized at the nearest match, are too
+    coarse farther down (with a bin's rim in view, 12 mm at the rim was 30 mm at the
+    blocks', and no layer split a block from the one under it)."""
+    z_top = fb / float(np.percentile(disparity, 99.5))
+    n = max(int(np.floor((float(opt.depth_range_m[1]) - z_top) / opt.layer_m)), 1)
+    return fb / (z_top + opt.layer_m * np.arange(1, n + 1))
 
 
 def candidates_and_matches(
