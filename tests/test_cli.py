@@ -1,5 +1,6 @@
 """``binjax calibrate`` / ``target`` / ``reproduce``: outputs, and one clear error per bad input."""
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -167,6 +168,31 @@ def test_target_render_and_list(tmp_path, capsys):
     assert rc == 0 and "charuco_7x5_30mm" in text
 
 
+def test_resume_fingerprint_follows_config_seed_code_and_data(tmp_path):
+    from binjax.experiments import calibration
+    from binjax.experiments._report import fingerprint
+
+    cfg = calibration.QUICK
+    fp = fingerprint("calibration", cfg, seed=0, code="c")
+    assert fp == fingerprint("calibration", cfg, seed=0, code="c")
+    changed = [fingerprint("calibration", cfg, seed=1, code="c"),
+               fingerprint("calibration", cfg, seed=0, code="d"),
+               fingerprint("handeye", cfg, seed=0, code="c")]  # fmt: skip
+    field = next(f.name for f in dataclasses.fields(cfg) if isinstance(getattr(cfg, f.name), int)
+                 and not isinstance(getattr(cfg, f.name), bool))  # fmt: skip
+    bumped = dataclasses.replace(cfg, **{field: getattr(cfg, field) + 1})
+    changed.append(fingerprint("calibration", bumped, seed=0, code="c"))
+    assert fp not in changed and len(set(changed)) == 4
+    if "data" in {f.name for f in dataclasses.fields(cfg)}:  # a data folder by its files
+        d = tmp_path / "data"
+        d.mkdir()
+        (d / "a.png").write_bytes(b"1")
+        with_data = dataclasses.replace(cfg, data=d)
+        fa = fingerprint("calibration", with_data, seed=0, code="c")
+        (d / "b.png").write_bytes(b"2")
+        assert fingerprint("calibration", with_data, seed=0, code="c") != fa
+
+
 def test_reproduce_quick_writes_report(tmp_path, capsys):
     out = tmp_path / "reports"
     rc, _, _ = _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)
@@ -205,8 +231,21 @@ def test_reproduce_quick_writes_report(tmp_path, capsys):
     assert page.imgs and all((out / src).is_file() for src in page.imgs), page.imgs
     assert page.tables == md.count("\n|---")
     assert not any(src.startswith("/") for src in page.imgs)  # relative: the folder moves
-    # binjax's own report folder is replaced on a rerun; a foreign non-empty one is refused
-    assert _run(["reproduce", "calibration", "--quick", "--out", str(out)], capsys)[0] == 0
+    # --resume: the same config, seed and code -> not rerun, the same results and sections
+    rc, _, err = _run(["reproduce", "calibration", "--quick", "--resume", "--out", str(out)],
+                      capsys)  # fmt: skip
+    assert rc == 0 and "calibration is up to date" in err
+    again = json.loads((out / "results.json").read_text())
+    assert again["metrics"] == results["metrics"] and again["stamp"]["resumed"] == ["calibration"]
+    assert again["stamp"]["wall_s"] == st["wall_s"]  # the run's own wall time, kept
+    assert md.split("## ", 1)[1] == (out / "report.md").read_text().split("## ", 1)[1]
+    # a file it wrote gone -> it runs again (binjax's own report folder is replaced on a
+    # rerun); a foreign non-empty one is refused
+    next((out / "figures").glob("*.png")).unlink()
+    rc, _, err = _run(["reproduce", "calibration", "--quick", "--resume", "--out", str(out)],
+                      capsys)  # fmt: skip
+    assert rc == 0 and "up to date" not in err and len(list((out / "figures").glob("*.png"))) >= 2
+    assert json.loads((out / "results.json").read_text())["stamp"]["resumed"] == []
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")

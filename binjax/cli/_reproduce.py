@@ -8,7 +8,15 @@ from ..errors import InputError
 
 
 def _reproduce(args) -> int:
-    from ..experiments import REGISTRY, check_report_dir, write_report
+    from ..experiments import (
+        REGISTRY,
+        check_report_dir,
+        code_digest,
+        fingerprint,
+        resumable,
+        write_experiment,
+        write_index,
+    )
 
     names = list(dict.fromkeys([*args.experiments, *(args.only or [])])) or list(REGISTRY)
     unknown = [n for n in names if n not in REGISTRY]
@@ -23,23 +31,36 @@ def _reproduce(args) -> int:
             f"--data is one experiment's input; name the experiment it is for (one of"
             f" {', '.join(REGISTRY)}), e.g. binjax reproduce {names[0]} --data {args.data}"
         )
-    import time
-
-    import jax
-
-    results, wall = [], {}
+    configs = {}
     for name in names:
         mod = REGISTRY[name]
         cfg = mod.QUICK if args.quick else mod.Config()
         if args.data is not None and "data" not in {f.name for f in dataclasses.fields(cfg)}:
             raise InputError(f"experiment {name} takes no --data (it renders its own)")
         if args.data is not None:
-            cfg = type(cfg)(**{**cfg.__dict__, "data": Path(args.data)})
+            cfg = dataclasses.replace(cfg, data=Path(args.data))
+        configs[name] = cfg
+    import time
+
+    import jax
+
+    code = code_digest()
+    entries, resumed = [], []
+    for name, cfg in configs.items():
+        fp = fingerprint(name, cfg, seed=args.seed, code=code)
+        entry = resumable(out, name, fp) if args.resume else None
+        if entry is not None:
+            print(f"binjax reproduce: {name} is up to date (same config, seed and code);"
+                  " not rerun", file=sys.stderr)  # fmt: skip
+            entries.append(entry)
+            resumed.append(name)
+            continue
         print(f"binjax reproduce: {name} ...", file=sys.stderr)
         t0 = time.perf_counter()
-        results.append(mod.run(cfg, key=jax.random.key(args.seed)))
-        wall[name] = time.perf_counter() - t0
-    report = write_report(out, results, seed=args.seed, wall_s=wall)
+        res = REGISTRY[name].run(cfg, key=jax.random.key(args.seed))
+        entries.append(write_experiment(out, res, fingerprint=fp,
+                                        wall_s=time.perf_counter() - t0))  # fmt: skip
+    report = write_index(out, entries, seed=args.seed, resumed=tuple(resumed))
     print(f"wrote {report}")
     return 0
 
@@ -55,4 +76,7 @@ def add_reproduce_parser(sub) -> None:
     rep.add_argument("--out", default="reports", help="report directory (default reports/)")
     rep.add_argument("--quick", action="store_true", help="small configs (for smoke tests)")
     rep.add_argument("--seed", type=int, default=0, help="PRNG seed")
+    rep.add_argument("--resume", action="store_true",
+                     help="skip experiments whose config, seed and code are unchanged since"
+                     " they last ran into --out (their figures and files still there)")  # fmt: skip
     rep.set_defaults(func=_reproduce)

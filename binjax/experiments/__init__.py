@@ -13,6 +13,11 @@ from . import joint as joint
 from . import soft_segment as soft_segment
 from ._report import ExperimentResult as ExperimentResult
 from ._report import check_report_dir as check_report_dir
+from ._report import code_digest as code_digest
+from ._report import fingerprint as fingerprint
+from ._report import resumable as resumable
+from ._report import write_experiment as write_experiment
+from ._report import write_index as write_index
 from ._report import write_report as write_report
 
 REGISTRY = {
@@ -30,6 +35,11 @@ __all__ = [
     "REGISTRY",
     "ExperimentResult",
     "check_report_dir",
+    "code_digest",
+    "fingerprint",
+    "resumable",
+    "write_experiment",
+    "write_index",
     "calibration",
     "dualarm",
     "faibish",

@@ -76,13 +76,16 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def summary_rows(results: list[ExperimentResult]) -> list[dict]:
-    """The report's first table: every headline metric that has a paper figure beside it."""
+def summary_rows(entries: list) -> list[dict]:
+    """The report's first table: every headline metric that has a paper figure beside it
+    (``entries``: ``ExperimentResult`` or ``write_experiment``'s entries)."""
     rows = []
-    for res in results:
-        for name, m in res.metrics.items():
+    for e in entries:
+        name, metrics = (e.name, e.metrics) if isinstance(e, ExperimentResult) else (
+            e["name"], e["summary"]["metrics"])  # fmt: skip
+        for key, m in metrics.items():
             if m.get("paper") is not None:
-                rows.append({"experiment": res.name, "metric": name, "binjax": _fmt(m["value"]),
+                rows.append({"experiment": name, "metric": key, "binjax": _fmt(m["value"]),
                              "paper": _fmt(m["paper"]), "unit": m["unit"]})  # fmt: skip
     return rows
 
@@ -112,29 +115,104 @@ def stamp(*, seed: int | None = None, wall_s: dict | None = None) -> dict:
             "wall_s": dict(wall_s or {})}  # fmt: skip
 
 
-def write_report(
-    out: Path, results: list[ExperimentResult], *, seed: int | None = None,
-    wall_s: dict | None = None,
-) -> Path:  # fmt: skip
-    """Write ``report.md`` (and the same as ``index.html``), ``results.json`` and
-    ``figures/*.png`` under ``out``.
+RESUME_DIR = ".resume"  # OUT/.resume/<name>.json: what each experiment wrote, by fingerprint
 
-    ``report.md`` opens with the summary (``summary_rows``: binjax beside the paper for every
-    headline metric that has a paper figure) and the stamp (``stamp``); then each
-    experiment's section. ``results.json``: for one experiment ``{"experiment", "config",
-    "metrics", ...}``; for several, ``{"experiments": {name: that}}``; both with ``stamp``.
 
-    Args:
-        out: the report directory (refused when it exists and binjax did not write it).
-        results: the experiments' results, in order.
-        seed: the PRNG seed they ran with; wall_s: experiment -> wall time (s).
-    """
+def code_digest() -> str:
+    """sha256 of binjax's source and shipped targets (every ``*.py`` of the package and
+    ``calib_targets/*.yaml``, by relative path): what "the code is unchanged" means for
+    ``--resume``."""
+    import hashlib
+
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    files = sorted(root.rglob("*.py")) + sorted((root.parent / "calib_targets").glob("*.yaml"))
+    for f in files:
+        h.update(str(f.relative_to(root.parent)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def fingerprint(name: str, cfg, *, seed: int, code: str | None = None) -> str:
+    """sha256 of what an experiment's result depends on: its name, its config (every field;
+    a data folder by its files' names, sizes and modification times), the seed and
+    ``code_digest``."""
+    import hashlib
+
+    def data(v):
+        if isinstance(v, Path) and v.is_dir():
+            return [[str(f.relative_to(v)), f.stat().st_size, f.stat().st_mtime_ns]
+                    for f in sorted(v.rglob("*")) if f.is_file()]  # fmt: skip
+        return str(v)
+
+    conf = {f.name: data(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    body = {"name": name, "config": conf, "seed": seed, "code": code or code_digest()}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def write_experiment(out: Path, res: ExperimentResult, *, fingerprint: str | None = None,
+                     wall_s: float | None = None) -> dict:  # fmt: skip
+    """Write one experiment's figures, recordings and run directory under ``out`` (the
+    report directory, which must be binjax's) and its resume entry
+    (``out/.resume/<name>.json``); returns the entry: ``name``, ``markdown`` (its section,
+    with the figure links), ``summary`` (its ``results.json`` entry), ``outputs`` (the files
+    written, relative to ``out``), ``fingerprint``, ``wall_s``."""
     check_report_dir(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / MARKER).write_text("written by binjax reproduce; files here are replaced on rerun\n")
-    st = stamp(seed=seed, wall_s=wall_s)
+    parts, outputs = [res.markdown.rstrip() + "\n"], []
+    for stem, fig in res.figures.items():
+        path = out / "figures" / f"{res.name}-{stem}.png"
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        parts.append(f"![{stem}](figures/{path.name})\n")
+        outputs.append(f"figures/{path.name}")
+    for name, write in res.files.items():
+        write(out / f"{res.name}-{name}")
+        parts.append(f"Recording: `{res.name}-{name}` (open it with `rerun`).\n")
+        outputs.append(f"{res.name}-{name}")
+    if res.run_files:
+        run_dir = out / res.name
+        run_dir.mkdir(exist_ok=True)
+        for name, write in res.run_files.items():
+            write(run_dir / name)
+            outputs.append(f"{res.name}/{name}")
+        parts.append(f"Run directory: `{res.name}/` (`binjax export --from` reads it).\n")
+    entry = {"name": res.name, "markdown": "\n".join(parts), "summary": res.summary(),
+             "outputs": outputs, "fingerprint": fingerprint, "wall_s": wall_s}  # fmt: skip
+    (out / RESUME_DIR).mkdir(exist_ok=True)
+    (out / RESUME_DIR / f"{res.name}.json").write_text(json.dumps(entry) + "\n")
+    return entry
+
+
+def resumable(out: Path, name: str, fingerprint: str) -> dict | None:
+    """The entry ``write_experiment`` left in ``out`` for ``name``, if it has this
+    ``fingerprint`` and every file it wrote is still there; else None (run it again)."""
+    path = out / RESUME_DIR / f"{name}.json"
+    try:
+        entry = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    if entry.get("fingerprint") != fingerprint:
+        return None
+    if not all((out / f).exists() for f in entry.get("outputs", [])):
+        return None
+    return entry
+
+
+def write_index(out: Path, entries: list[dict], *, seed: int | None = None,
+                resumed: tuple = ()) -> Path:  # fmt: skip
+    """Write ``report.md`` (and the same as ``index.html``) and ``results.json`` from the
+    experiments' entries (``write_experiment``), in order.
+
+    ``report.md`` opens with the summary (``summary_rows``: binjax beside the paper for every
+    headline metric that has a paper figure) and the stamp (``stamp``; experiments in
+    ``resumed`` were found up to date, not rerun: their wall time is their run's); then each
+    experiment's section. ``results.json``: for one experiment ``{"experiment", "config",
+    "metrics", ...}``; for several, ``{"experiments": {name: that}}``; both with ``stamp``.
+    """
+    wall = {e["name"]: e["wall_s"] for e in entries if e.get("wall_s") is not None}
+    st = stamp(seed=seed, wall_s=wall) | {"resumed": list(resumed)}
     parts = ["# binjax reproduce\n"]
-    rows = summary_rows(results)
+    rows = summary_rows(entries)
     if rows:
         parts.append("Summary: binjax beside the paper for every headline metric with a paper"
                      " figure (each experiment's section says which claims hold):\n")  # fmt: skip
@@ -143,31 +221,35 @@ def write_report(
     walls = ", ".join(f"{k} {v:.0f} s" for k, v in st["wall_s"].items())
     parts.append(f"binjax {st['binjax']} (commit {st['git_commit'] or 'unknown'}); {vers};"
                  f" seed {seed if seed is not None else '-'}" + (f"; wall time {walls}" if walls
+                 else "") + (f"; up to date, not rerun: {', '.join(resumed)}" if resumed
                  else "") + ".\n")  # fmt: skip
-    for res in results:
-        parts.append(res.markdown.rstrip() + "\n")
-        for stem, fig in res.figures.items():
-            path = out / "figures" / f"{res.name}-{stem}.png"
-            fig.savefig(path, dpi=110, bbox_inches="tight")
-            parts.append(f"![{stem}](figures/{path.name})\n")
-        for name, write in res.files.items():
-            write(out / f"{res.name}-{name}")
-            parts.append(f"Recording: `{res.name}-{name}` (open it with `rerun`).\n")
-        if res.run_files:
-            run_dir = out / res.name
-            run_dir.mkdir(exist_ok=True)
-            for name, write in res.run_files.items():
-                write(run_dir / name)
-            parts.append(f"Run directory: `{res.name}/` (`binjax export --from` reads it).\n")
+    parts += [e["markdown"] for e in entries]
     text = "\n".join(parts)
     (out / "report.md").write_text(text)
     (out / "index.html").write_text(markdown_to_html(text))
     # one experiment: its entry; several: {"experiments": {name: entry}}
-    body = (
-        results[0].summary()
-        if len(results) == 1
-        else {"experiments": {r.name: r.summary() for r in results}}
-    )
+    if len(entries) == 1:
+        body = dict(entries[0]["summary"])
+    else:
+        body = {"experiments": {e["name"]: e["summary"] for e in entries}}
     body["stamp"] = st
     (out / "results.json").write_text(json.dumps(body, indent=2) + "\n")
     return out / "report.md"
+
+
+def write_report(
+    out: Path, results: list[ExperimentResult], *, seed: int | None = None,
+    wall_s: dict | None = None,
+) -> Path:  # fmt: skip
+    """Write every experiment (``write_experiment``) and then the report (``write_index``:
+    ``report.md``, ``index.html``, ``results.json``; ``figures/*.png``) under ``out``.
+
+    Args:
+        out: the report directory (refused when it exists and binjax did not write it).
+        results: the experiments' results, in order.
+        seed: the PRNG seed they ran with; wall_s: experiment -> wall time (s).
+    """
+    check_report_dir(out)
+    wall_s = wall_s or {}
+    entries = [write_experiment(out, r, wall_s=wall_s.get(r.name)) for r in results]
+    return write_index(out, entries, seed=seed)

@@ -529,7 +529,10 @@ def run(cfg: Config, *, key) -> ExperimentResult:
         q, seen, imagersizes, names, failed = detect_views(target, patterns)
         p_target = target.points
         results["failed_images"] = failed
-        md.append(f"Real images from `{cfg.data}` ({cfg.target}), model {cfg.lensmodel}.\n")
+        md.append(
+            f"Real images from the data folder `{Path(cfg.data).name}/` ({cfg.target}),"
+            f" model {cfg.lensmodel}.\n"
+        )
     cal = calibrate(
         q,
         seen,
