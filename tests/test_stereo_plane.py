@@ -8,6 +8,7 @@ method. Bad input: blank images, images of another size than the bundle's rectif
 bundle without its maps, a face steeper than the bundle allows.
 """
 
+import dataclasses
 import math
 import time
 
@@ -126,3 +127,31 @@ def test_locate_options_round_trip_through_json():
     assert LocateOptions.from_json(opt.to_json()) == opt
     with pytest.raises(InputError, match="unknown locate option.*candidates.levls"):
         LocateOptions.from_json({**opt.to_json(), "candidates": {"levls": ["otsu"]}})
+
+
+def test_a_face_narrower_than_min_face_is_not_picked_in_either_path(world, tmp_path):
+    """``min_face_m``: the chosen face's shorter side, measured at its fitted plane, decides.
+    Just below it the same face is picked; just above it, that face is no longer chosen
+    (another one, or NO_PICK), in the JAX locator and the runtime alike."""
+    cell, frames = world
+    base = LocateOptions(depth_range_m=(0.70, 0.90), method="sgbm")
+    top, _ = locate(cell, frames[0], base)
+    assert top.found
+    short = float(np.asarray(top.faces.sides_m)[top.index, 1])
+    left, right = (np.asarray(frames[0].images[c], np.uint8) for c in (0, 1))
+    for margin, same in ((-1e-4, True), (1e-4, False)):
+        opt = dataclasses.replace(base, min_face_m=short + margin)
+        got, _ = locate(cell, frames[0], opt)
+        if same:
+            np.testing.assert_allclose(got.T_base_tool, top.T_base_tool, rtol=0, atol=1e-12)
+        else:
+            sides = np.asarray(got.faces.sides_m)[:, 1] if got.faces is not None else []
+            assert not got.found or got.index != top.index
+            assert not got.found or sides[got.index] >= short + margin
+        pk = Picker(_bundle(tmp_path / f"b{margin}", cell, opt), max_age_s=math.inf).pick(
+            left, right, capture_time=time.time())  # fmt: skip
+        assert pk["locate"]["found"] == got.found
+        if got.found:
+            assert _rel(pk["T_base_tool"], got.T_base_tool) <= 1e-6
+        else:
+            assert pk["reason"] == f"not_found: {got.reason}"

@@ -46,7 +46,8 @@ class TopFace(NamedTuple):
     Fields:
         found: bool; False with ``reason`` when no face could be located.
         reason: None, or ``"no_candidate"`` / ``"no_texture"`` (no face had ``min_points``
-            matches) / ``"no_plane"`` (no usable plane or face).
+            matches) / ``"no_plane"`` (no usable plane or face, or none as wide as
+            ``LocateOptions.min_face_m``).
         T_base_tool: (4, 4) float64 pick pose (m, base frame), tool z into the face; None
             when not found.
         p_base: (3,) float64 pick point (m, base frame) or None.
@@ -173,8 +174,9 @@ def locate_top_face(
     faces = _faces(jnp.asarray(corners), jnp.asarray(planes_pad), rectified.camera0,
                    jnp.asarray(T_base_rect0))  # fmt: skip
     faces = jax.tree_util.tree_map(lambda a: a[:n], faces)
+    wide = jnp.asarray(faces.sides_m)[:, 1] >= opt.min_face_m  # the cup fits on it
     faces = eqx.tree_at(
-        lambda fc: fc.ok, faces, jnp.asarray(faces.ok) & jnp.asarray(usable_pad[:n])
+        lambda fc: fc.ok, faces, jnp.asarray(faces.ok) & jnp.asarray(usable_pad[:n]) & wide
     )
     choice = select_pick(faces, jnp.asarray(opt.weights), distance=opt.distance)
     idx = int(choice.index)

@@ -258,6 +258,7 @@ def stereo_plane_locate(left, right, *, config, weights, cameras, transforms=Non
             if ok:
                 fc = face_np(cands[k].corners_px, np.r_[normal, offset], f, P0[:2, 2],
                              T_base_rect0)  # fmt: skip
+                fc["ok"] = fc["ok"] and bool(fc["sides_m"][1] >= opt.min_face_m)
         faces.append(fc)
     if not any(fc["ok"] for fc in faces):
         why = "no_texture" if n_matches.max() < opt.min_points else "no_plane"

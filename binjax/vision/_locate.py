@@ -55,6 +55,9 @@ class LocateOptions:
             (``find_candidates_depth``; binjax's fallback, not paper 002's step 1), then go
             on with ``method``'s matches inside them.
         layer_m: the height step between those layers (m; about half an object's height).
+        min_face_m: a face whose shorter side (``Face.sides_m``, at its fitted plane) is
+            below this is not picked (m; e.g. the suction cup's diameter: a sliver of a
+            face, or a strip of the bin's rim, cannot hold it). 0: no such rule.
     """
 
     candidates: CandidateOptions = dataclasses.field(default_factory=CandidateOptions)
@@ -72,6 +75,7 @@ class LocateOptions:
     max_points: int = 512
     depth_fallback: bool = True
     layer_m: float = 0.012
+    min_face_m: float = 0.0
 
     def to_json(self) -> dict:
         """The options as JSON types (tuples as lists), for a bundle's pipeline config."""

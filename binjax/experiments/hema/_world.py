@@ -153,6 +153,7 @@ def _make_locator(world: World) -> Locator:
         method=cfg.locator_method,
         depth_range_m=locator_depth_range_m(cfg),
         candidates=CandidateOptions(offsets=tuple(cfg.locator_offsets)),
+        min_face_m=float(cfg.cup_diameter_m),  # a face the cup cannot sit on is not picked
     )
     return Locator(rect, maps, opt, T_flange_cam0, cal)
 
