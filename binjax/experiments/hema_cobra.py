@@ -37,7 +37,8 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
-    pick_binjax_rate_min=0.2,  # QUICK: 14 of 36 attempts (38.9 %); the net's 0 of 36
+    # QUICK: 17 of 36 attempts (47 %; 14 of 36 before the depth layers of one height)
+    pick_binjax_rate_min=0.2,
     atot_minus_otsu_min=0.1,
     atot_fails_under=(("uneven", 0.5), ("over", 0.5)),
 )

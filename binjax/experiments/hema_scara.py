@@ -32,7 +32,8 @@ CLAIMS = Claims(
     pick_net_mean_max=1.5,
     pick_perfect_mean_min=4.0,
     pick_truth_mean_min=0.5,
-    pick_binjax_rate_min=0.2,  # QUICK: 13 of 42 attempts (31 %); the net's 3 of 42 (7 %)
+    # QUICK: 23 of 42 attempts (55 %; 13 of 42 before the depth layers of one height)
+    pick_binjax_rate_min=0.2,
     atot_minus_otsu_min=0.1,
     # QUICK: 0.070 and 0.481 (default light 0.679); scored against the tied-topmost block
     # under the blob since the ties fix, which raised "over" from under 0.45
