@@ -335,6 +335,12 @@ def _check_counts(mod, res, body):
         ):
             assert math.isfinite(body["metrics"][f"world_{w}_{name}"]["value"])  # fmt: skip
         assert w in res.markdown
+    # the report's verdict repeats the claims' own sentences and whether they hold
+    verdict = res.markdown.split("### What reproduces, what does not, and why", 1)[1]
+    claims = res.results["claims"]
+    for name, text in claims["text"].items():
+        if name.startswith(("atot_", "depth_success", "heldout", "pick_")):
+            assert f"{text} ({'holds' if claims['hold'][name] else 'FAILS'})" in verdict, name
 
 
 @pytest.mark.slow

@@ -13,6 +13,7 @@ def _reproduce(args) -> int:
         check_report_dir,
         code_digest,
         fingerprint,
+        git_commit,
         resumable,
         write_experiment,
         write_index,
@@ -44,7 +45,7 @@ def _reproduce(args) -> int:
 
     import jax
 
-    code = code_digest()
+    code, commit = code_digest(), git_commit()  # what runs: read before it runs
     entries, resumed = [], []
     for name, cfg in configs.items():
         fp = fingerprint(name, cfg, seed=args.seed, code=code)
@@ -60,7 +61,7 @@ def _reproduce(args) -> int:
         res = REGISTRY[name].run(cfg, key=jax.random.key(args.seed))
         entries.append(write_experiment(out, res, fingerprint=fp,
                                         wall_s=time.perf_counter() - t0))  # fmt: skip
-    report = write_index(out, entries, seed=args.seed, resumed=tuple(resumed))
+    report = write_index(out, entries, seed=args.seed, resumed=tuple(resumed), commit=commit)
     print(f"wrote {report}")
     return 0
 

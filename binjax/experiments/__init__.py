@@ -15,6 +15,7 @@ from ._report import ExperimentResult as ExperimentResult
 from ._report import check_report_dir as check_report_dir
 from ._report import code_digest as code_digest
 from ._report import fingerprint as fingerprint
+from ._report import git_commit as git_commit
 from ._report import resumable as resumable
 from ._report import write_experiment as write_experiment
 from ._report import write_index as write_index
@@ -37,6 +38,7 @@ __all__ = [
     "check_report_dir",
     "code_digest",
     "fingerprint",
+    "git_commit",
     "resumable",
     "write_experiment",
     "write_index",

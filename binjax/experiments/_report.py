@@ -90,21 +90,29 @@ def summary_rows(entries: list) -> list[dict]:
     return rows
 
 
-def stamp(*, seed: int | None = None, wall_s: dict | None = None) -> dict:
-    """What produced a report: binjax's version and git commit (None outside a checkout),
-    the numeric libraries' versions, the seed and each experiment's wall time (s)."""
-    import importlib.metadata as md
+def git_commit() -> str | None:
+    """The checkout's ``git rev-parse HEAD`` (None outside a checkout)."""
     import subprocess
 
-    from .. import __version__
-
     try:
-        commit = subprocess.run(
+        return subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
             capture_output=True, text=True, timeout=5, check=True,
         ).stdout.strip() or None  # fmt: skip
     except (OSError, subprocess.SubprocessError):
-        commit = None
+        return None
+
+
+def stamp(*, seed: int | None = None, wall_s: dict | None = None,
+          commit: str | None = None) -> dict:  # fmt: skip
+    """What produced a report: binjax's version and git commit (``commit``, read when the
+    run started; None: read now, and None outside a checkout), the numeric libraries'
+    versions, the seed and each experiment's wall time (s)."""
+    import importlib.metadata as md
+
+    from .. import __version__
+
+    commit = commit or git_commit()
     versions = {}
     for pkg in ("jax", "numpy", "opencv-contrib-python-headless", "mrcal", "optimistix"):
         try:
@@ -199,18 +207,19 @@ def resumable(out: Path, name: str, fingerprint: str) -> dict | None:
 
 
 def write_index(out: Path, entries: list[dict], *, seed: int | None = None,
-                resumed: tuple = ()) -> Path:  # fmt: skip
+                resumed: tuple = (), commit: str | None = None) -> Path:  # fmt: skip
     """Write ``report.md`` (and the same as ``index.html``) and ``results.json`` from the
     experiments' entries (``write_experiment``), in order.
 
     ``report.md`` opens with the summary (``summary_rows``: binjax beside the paper for every
     headline metric that has a paper figure) and the stamp (``stamp``; experiments in
-    ``resumed`` were found up to date, not rerun: their wall time is their run's); then each
+    ``resumed`` were found up to date, not rerun: their wall time is their run's; ``commit``:
+    the checkout's commit when the run started, which the stamp names); then each
     experiment's section. ``results.json``: for one experiment ``{"experiment", "config",
     "metrics", ...}``; for several, ``{"experiments": {name: that}}``; both with ``stamp``.
     """
     wall = {e["name"]: e["wall_s"] for e in entries if e.get("wall_s") is not None}
-    st = stamp(seed=seed, wall_s=wall) | {"resumed": list(resumed)}
+    st = stamp(seed=seed, wall_s=wall, commit=commit) | {"resumed": list(resumed)}
     parts = ["# binjax reproduce\n"]
     rows = summary_rows(entries)
     if rows:

@@ -205,7 +205,7 @@ def run_task(spec: dict, task: dict) -> dict:
     import jax
     import matplotlib.pyplot as plt
 
-    from ._report import stamp
+    from ._report import git_commit
 
     s = SweepSpec.from_json(spec)
     mod = experiment_module(s.experiment)
@@ -219,7 +219,7 @@ def run_task(spec: dict, task: dict) -> dict:
     return {"id": task["id"], "point": task["point"], "seed": task["seed"],
             "overrides": task["overrides"], "status": "ok", "metrics": metrics,
             "units": units, "wall_s": wall, "host": os.uname().nodename,
-            "git_commit": stamp()["git_commit"]}  # fmt: skip
+            "git_commit": git_commit()}  # fmt: skip
 
 
 def _worker_env() -> dict:

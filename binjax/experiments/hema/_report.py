@@ -146,7 +146,46 @@ def markdown(cfg, paper, claims, claim_res, summary, *, world, seg, train, test,
     if worlds:
         md.append(_worlds_md(cfg, paper, summary, worlds) + "\n")
     md.append(_features_md() + "\n")
+    md.append(_verdict_md(cfg, paper, claim_res, summary) + "\n")
     return "\n".join(md)
+
+
+def _verdict_md(cfg, paper, claim_res, summary) -> str:
+    """What reproduces, what does not, and why: the claims' own sentences, grouped."""
+    m, r = summary.measured, summary.readings[0]
+
+    def said(*names):
+        return "; ".join(f"{claim_res[n][1]} ({'holds' if claim_res[n][0] else 'FAILS'})"
+                         for n in names if n in claim_res)  # fmt: skip
+
+    fails = [k for k in claim_res if k.startswith("atot_fails_")]
+    seg = said("atot_vs_otsu_min", "atot_vs_otsu_max", *fails)
+    out = ["### What reproduces, what does not, and why\n"]
+    if seg:
+        out.append(f"- Reproduces: the segmentation's ranking and its failures: {seg}.")
+    out.append(
+        f"- Reproduces on the training images only: the depth net's success"
+        f" {100 * r['in_sample']['rate']:.1f} % in-sample (the paper:"
+        f" {100 * paper.success_rate:.2f} %); on images it was not trained on"
+        f" {100 * r['new']['rate']:.1f} %. Why: past the copies' overlap the unified image's"
+        " SVD features no longer change with the disparity, so the net learns z from the"
+        " blob's apparent size, which the pile and the camera height change ("
+        + said("depth_success", "depth_success_max", "heldout_error")
+        + ")."
+    )
+    out.append(
+        f"- Does not reproduce: the pick count with the net's z, {m['pick_net']:.2f} per bin"
+        f" against the paper's {paper.picked} of {cfg.n_objects}. Why: its z errors exceed the"
+        f" bellows' {1e3 * cfg.z_tolerance_m:g} mm; with the true z at the blob's centroid the"
+        f" same blobs give {m['pick_truth']:.2f} per bin (the centroid leaves the top face when"
+        f" the blob takes in a neighbour), and with perfect segmentation and z"
+        f" {m['pick_perfect']:.2f} (the loop and the cup model do not limit it) ("
+        + said("pick_net", "pick_truth", "pick_perfect")
+        + ")."
+    )
+    if "pick_binjax" in claim_res:
+        out.append(f"- binjax's own locator, not the papers' method: {said('pick_binjax')}.")
+    return "\n".join(out) + "\n"
 
 
 def _worlds_md(cfg, paper, summary, worlds) -> str:
