@@ -32,6 +32,21 @@ def recording(path, *, application_id: str = "binjax"):
         rec.disconnect()
 
 
+def show(path, *, height: int = 480) -> None:
+    """Show a saved recording (``.rrd``) inline in a Jupyter notebook: rerun's notebook viewer
+    (the ``notebook`` extra of rerun-sdk, installed with binjax), fed the file through a
+    recording of its own, so the file is the one the desktop viewer opens (``rerun FILE``).
+    Outside a notebook it prints the widget's text form. FileNotFoundError for no file."""
+    import rerun as rr
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no recording at {path}; write it first (its writer's path)")
+    rec = rr.RecordingStream("binjax-notebook", make_default=False, make_thread_default=False)
+    rec.log_file_from_path(path)
+    rec.notebook_show(width="auto", height=height)
+
+
 def _quat_xyzw(R: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
