@@ -131,28 +131,36 @@ def test_local_sweep_merges_every_task_with_its_interval(tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
 
 
-def test_a_failing_task_is_retried_then_reported_and_a_dead_worker_loses_nothing(tmp_path):
+def test_a_failing_task_is_retried_then_reported(tmp_path):
+    out = tmp_path / "sw"
+    r = _sweep(out, "--seeds", "0:4", "--workers", "2", "--retries", "1", "--set", "fail_seed=2")
+    assert r.returncode == 1, r.stderr  # a task failed: status 1, the rest written
+    assert "4 task(s) run, 0 found done, 1 failed" in r.stderr
+    recs, failed = _records(out), _records(out, "failed")
+    assert sorted(recs) == ["s000000", "s000001", "s000003"] and list(failed) == ["s000002"]
+    assert failed["s000002"]["attempts"] == 2 and "fails on purpose" in failed["s000002"]["error"]
+    merged = json.loads((out / "merged.json").read_text())
+    assert merged["n_failed"] == 1 and "fails on purpose" in merged["failed"]["s000002"]
+    assert "## Failed tasks" in (out / "report.md").read_text()
+
+
+def test_a_dead_worker_loses_no_task_and_records_none_twice(tmp_path):
+    """Seed 2's worker SIGKILLs itself the first time it runs (a lost machine): the pool
+    breaks, every task in flight is run again, and all six end recorded once."""
     out, log, marks = tmp_path / "sw", tmp_path / "runs.log", tmp_path / "marks"
     marks.mkdir()
-    r = _sweep(out, "--seeds", "0:6", "--workers", "2", "--retries", "1",
-               "--set", "fail_seed=4", "--set", "die_seed=2", "--set", f'die_once="{marks}"',
-               "--set", f'log="{log}"')  # fmt: skip
-    assert r.returncode == 1, r.stderr  # a task failed: status 1, the rest written
-    assert "1 failed" in r.stderr
-    assert (marks / "died-2").exists()  # seed 2's worker did die (SIGKILL) once
-    recs, failed = _records(out), _records(out, "failed")
-    assert sorted(recs) == ["s000000", "s000001", "s000002", "s000003", "s000005"]
-    assert list(failed) == ["s000004"]
-    assert failed["s000004"]["attempts"] == 2 and "fails on purpose" in failed["s000004"]["error"]
-    # every finished task ran to its end once (the killed run of seed 2 wrote nothing);
-    # tasks in flight beside the dead worker may have run twice, never recorded twice
+    sets = ["--set", "die_seed=2", "--set", f'die_once="{marks}"', "--set", f'log="{log}"']
+    r = _sweep(out, "--seeds", "0:6", "--workers", "2", "--retries", "1", *sets)
+    assert r.returncode == 0, r.stderr
+    assert (marks / "died-2").exists()  # seed 2's worker did die once
+    recs = _records(out)
+    assert sorted(recs) == [f"s{s:06d}" for s in range(6)] and not (out / "failed").exists()
+    # every task ran to its end at least once (the killed run of seed 2 wrote nothing); a
+    # task in flight beside the dead worker may have run twice, never been recorded twice
     runs = [int(s) for s in log.read_text().split()]
-    assert sorted(set(runs)) == [0, 1, 2, 3, 5] and runs.count(2) == 1
-    for s in (0, 1, 2, 3, 5):
+    assert sorted(set(runs)) == list(range(6)) and runs.count(2) == 1
+    for s in range(6):
         np.testing.assert_allclose(recs[f"s{s:06d}"]["metrics"]["mean"], _toy_mean(s), rtol=1e-6)
-    merged = json.loads((out / "merged.json").read_text())
-    assert merged["n_failed"] == 1 and "fails on purpose" in merged["failed"]["s000004"]
-    assert "## Failed tasks" in (out / "report.md").read_text()
 
 
 def test_a_killed_sweep_resumes_without_losing_or_repeating_a_task(tmp_path):

@@ -4,7 +4,8 @@ A sweep is the product of a grid of config overrides and a range of seeds; each 
 seed) is one task: ``run(cfg, key=jax.random.key(seed))`` of the experiment, whose headline
 ``metrics`` are kept. Tasks run on an executor:
   - ``"local"`` (the default): worker processes on this machine (``spawn``; one per core by
-    default, each JAX process on one CPU thread so the workers do not oversubscribe);
+    default, with XLA's Eigen kernels and BLAS on one thread each so that the workers do not
+    oversubscribe the cores; XLA's own task threads are not limited);
   - ``"ray"``: the same tasks on Ray (``ray.init()`` on this machine, or the cluster at
     ``address``), from the optional ``cluster`` extra (``uv sync --extra cluster``).
 The driver writes each finished task's record to ``OUT/tasks/<task>.json`` as it arrives
@@ -47,8 +48,9 @@ from ._stats import mean_ci, wilson
 MARKER = ".binjax-output"
 SPEC_FILE = "sweep.json"
 EXECUTORS = ("local", "ray")
-# one CPU thread per worker process (the workers share the cores)
-WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+# the workers share the cores: XLA's Eigen kernels and the BLAS libraries on one thread each
+WORKER_ENV = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false", "OMP_NUM_THREADS": "1",
+              "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}  # fmt: skip
 
 
 def experiment_module(name: str):
@@ -223,10 +225,9 @@ def run_task(spec: dict, task: dict) -> dict:
 
 
 def _worker_env() -> dict:
-    """Environment for worker processes: one CPU thread each, the driver's import path."""
+    """Environment for worker processes: ``WORKER_ENV`` and the driver's import path."""
     paths = [p for p in sys.path if p]
-    return {"XLA_FLAGS": WORKER_XLA_FLAGS,
-            "PYTHONPATH": os.pathsep.join(paths)}  # fmt: skip
+    return WORKER_ENV | {"PYTHONPATH": os.pathsep.join(paths)}
 
 
 class _Local:
@@ -237,7 +238,7 @@ class _Local:
 
     def run(self, spec: dict, tasks: list[dict], on_done: Callable, on_error: Callable):
         pending = list(tasks)
-        saved = {k: os.environ.get(k) for k in ("XLA_FLAGS", "PYTHONPATH")}
+        saved = {k: os.environ.get(k) for k in _worker_env()}
         os.environ.update(_worker_env())  # the spawned workers inherit it
         try:
             while pending:
