@@ -34,7 +34,6 @@ import math
 import multiprocessing
 import os
 import sys
-import tempfile
 import time
 import traceback
 from collections.abc import Callable
@@ -321,14 +320,11 @@ def _error_text(err: BaseException) -> str:
 
 
 def _write_json(path: Path, obj) -> None:
-    """Write ``obj`` as JSON whole or not at all (a temporary file, then a rename)."""
+    """Write ``obj`` as JSON whole or not at all (``binjax.io.atomic_write_text``)."""
+    from ..io import atomic_write_text
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=1, default=float)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(obj, indent=1))
 
 
 def _read_records(out: Path, sub: str) -> dict[str, dict]:
@@ -420,8 +416,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, executor: str = "local", workers: i
         ex.run(spec.to_json(), todo, on_done, on_error)
     bar.close()
     result = merge(out)
-    failed = sorted(_read_records(out, "failed"))
-    return result | {"ran": len(todo), "skipped": len(done), "failed": failed}
+    return result | {"ran": len(todo), "skipped": len(done), "failed": sorted(result["failed"])}
 
 
 def _summarise(values: list, unit: str) -> dict:

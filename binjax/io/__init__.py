@@ -15,6 +15,7 @@ Stereo benchmarks: ``read_middlebury_calib`` (Middlebury 2014 ``calib.txt``) and
 
 from ._cameramodel import read_cameramodel as read_cameramodel
 from ._cameramodel import write_cameramodel as write_cameramodel
+from ._common import atomic_write_text as atomic_write_text
 from ._middlebury import read_middlebury_calib as read_middlebury_calib
 from ._middlebury import read_pfm as read_pfm
 from ._opencv_yaml import read_opencv_yaml as read_opencv_yaml
@@ -28,6 +29,7 @@ from ._ros import write_ros_camera_info as write_ros_camera_info
 from ._visp import read_visp_camera as read_visp_camera
 
 __all__ = [
+    "atomic_write_text",
     "read_middlebury_calib",
     "read_pfm",
     "read_cameramodel",
